@@ -1,0 +1,35 @@
+# Two commands on a fresh machine:
+#   make demo   set up .venv and imitate the shipped default demo
+#   make test   set up .venv and run the test suite
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: venv demo test benchmark clean
+
+venv: $(STAMP)
+
+$(STAMP): setup.py constraints.txt
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt -e ".[test,video]"
+	@# robosuite depends on opencv-python, we on opencv-python-headless: both are installed at
+	@# the same version (constraints.txt) and the headless build goes in last, so cv2 is headless.
+	$(PY) -m pip install -q --force-reinstall --no-deps -c constraints.txt opencv-python-headless
+	$(PY) -c "import cv2, sys; sys.exit('cv2 is not the headless build' if 'NONE' not in cv2.getBuildInformation().split('GUI:')[1].split()[0] else 0)"
+	@# robosuite warns at every import until it has a private macro file.
+	$(PY) $(VENV)/lib/python*/site-packages/robosuite/scripts/setup_macros.py > /dev/null
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) scripts/imitate.py --force
+
+test: $(STAMP)
+	$(PY) -m pytest -q tests
+
+benchmark: $(STAMP)
+	$(VENV)/bin/pip install -q -e ".[benchmark]"
+	$(PY) scripts/benchmark.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

@@ -1,0 +1,53 @@
+"""What every command-line script shares: one-line errors with exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Callable, NoReturn
+
+from robosuite_push.errors import InputError
+
+#: Exit status for a user's mistake (bad file, bad option).
+EXIT_INPUT = 2
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, but a bad option is one line (``prog: --samples: must be positive``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def run(main: Callable[[], int | None]) -> NoReturn:
+    """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        status = main()
+    except InputError as err:
+        prog = os.path.basename(sys.argv[0])
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        sys.exit(EXIT_INPUT)
+    except KeyboardInterrupt:
+        print(f"{os.path.basename(sys.argv[0])}: interrupted", file=sys.stderr)
+        sys.exit(130)
+    sys.exit(status or 0)
+
+
+def quiet_robosuite() -> None:
+    """Silence robosuite's import-time warnings (missing private macros, optional robots)."""
+    import logging
+
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)

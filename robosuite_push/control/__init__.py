@@ -1,0 +1,1 @@
+"""From pushes to controller actions: the IK(f, n) layer."""

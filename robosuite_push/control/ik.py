@@ -1,0 +1,148 @@
+"""IK(f, n): a push — force magnitude and contact on the box — as an OSC action.
+
+The search reasons about pushes; robosuite's operational-space controller (OSC, configured in
+``controllers/osc_push.json`` with absolute world-frame pose goals) takes end-effector goals.
+This module turns one into the other.
+
+Frames and units: world frame, metres, newtons. The pusher is the rod of
+:mod:`robosuite_push.env.pusher`, held vertical; the end-effector site is on its axis.
+
+Force: the OSC commands a task-space force ``F = Λ (kp · e − kd · v)``, with ``e`` the goal's
+offset from the end-effector, ``Λ = (J M⁻¹ Jᵀ)⁻¹`` the end-effector's operational-space inertia
+and ``kp`` the stiffness. Pressed against something that does not move (``v = 0``), the rod
+pushes with ``F`` at equilibrium. So a push of magnitude ``f`` along ``n`` places the goal
+``e = Λ⁻¹ f n / kp`` beyond the contact point. While the box slides at speed ``v`` the damping
+term takes ``Λ kd v`` of that; the search, which scores outcomes, absorbs it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from robosuite_push.env.pusher import ROD_RADIUS, TIP_TO_SITE
+
+#: Orientation goal of the end-effector: the rod pointing straight down (site z = world −z),
+#: its other axes as at robosuite's Panda home pose. As an axis-angle vector (OSC's input).
+DOWN_ROTVEC = Rotation.from_matrix(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])).as_rotvec()
+
+
+@dataclass(frozen=True)
+class PushGeometry:
+    """Where the rod touches a box.
+
+    Attributes:
+        box_size: (3,) box extents, metres.
+        table_z: world height of the table top, metres.
+        tip_clearance: height of the rod's tip above the table while pushing, metres.
+        standoff: gap between the rod and the face at the end of the approach, metres.
+        safe_height: clearance above the box's top for moving around it, metres.
+        approach_speed: end-effector speed of the approach, m/s.
+    """
+
+    box_size: tuple[float, float, float]
+    table_z: float
+    tip_clearance: float = 0.006
+    standoff: float = 0.01
+    safe_height: float = 0.06
+    approach_speed: float = 0.2
+
+    @property
+    def site_z(self) -> float:
+        """World height of the end-effector site while pushing, metres."""
+        return self.table_z + self.tip_clearance + TIP_TO_SITE
+
+
+@dataclass(frozen=True)
+class Push:
+    """One push, the search's unit of action.
+
+    Attributes:
+        f: force magnitude, newtons (≥ 0).
+        contact: (3,) world point where the rod's surface meets the box face, metres
+            (its z is ignored: the rod's height is fixed by :class:`PushGeometry`).
+        normal: (3,) unit push direction in the world frame, horizontal: the face's inward normal.
+    """
+
+    f: float
+    contact: np.ndarray
+    normal: np.ndarray
+
+
+def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pushed face of a box: centre, inward normal and tangent, world frame.
+
+    Args:
+        box_pose: (7,) ``[x, y, z, qw, qx, qy, qz]``.
+        push_axis: signed box axis the push drives the box along: ``+1`` = +x, ``-1`` = −x,
+            ``+2`` = +y, ``-2`` = −y (the face pushed is the opposite one).
+        box_size: (3,) extents, metres.
+
+    Returns:
+        centre: (3,) face centre, metres; normal: (3,) horizontal unit inward normal;
+        tangent: (3,) horizontal unit vector along the face (normal rotated +90° about z).
+    """
+    rot = Rotation.from_quat(np.roll(box_pose[3:7], -1)).as_matrix()
+    axis, sign = abs(push_axis) - 1, np.sign(push_axis)
+    normal = sign * rot[:, axis]
+    normal = np.array([normal[0], normal[1], 0.0])
+    normal /= np.linalg.norm(normal)
+    centre = box_pose[:3] - normal * 0.5 * float(box_size[axis])
+    tangent = np.array([-normal[1], normal[0], 0.0])
+    return centre, normal, tangent
+
+
+def press_offset(env, force: np.ndarray) -> np.ndarray:
+    """Goal offset ``e = Λ⁻¹ F / kp`` (metres, (3,)) that makes the OSC press with ``force``
+    ((3,) newtons, world frame) at equilibrium, for the env's current arm configuration."""
+    controller = env.robots[0].composite_controller.part_controllers["right"]
+    if controller.mass_matrix is None:
+        controller.update(force=True)
+    lambda_pos_inv = controller.J_pos @ np.linalg.solve(controller.mass_matrix, controller.J_pos.T)
+    return lambda_pos_inv @ force / np.asarray(controller.kp[:3])
+
+
+def push_action(env, push: Push, geometry: PushGeometry) -> np.ndarray:
+    """IK(f, n): the OSC action (6,) ``[goal_pos (m, world), goal_rotvec (rad)]`` of a push.
+
+    The rod's axis goes to ``ROD_RADIUS`` behind the contact point along ``normal`` (so its
+    surface touches the face there), at the pushing height, and on by the press offset of
+    ``f · normal``.
+    """
+    site = push.contact - ROD_RADIUS * push.normal
+    site = np.array([site[0], site[1], geometry.site_z])
+    goal = site + press_offset(env, push.f * push.normal)
+    return np.concatenate([goal, DOWN_ROTVEC])
+
+
+def hold_action(position: np.ndarray) -> np.ndarray:
+    """OSC action (6,) holding the end-effector at ``position`` (3,) metres, rod down."""
+    return np.concatenate([position, DOWN_ROTVEC])
+
+
+def approach_waypoints(
+    eef_pos: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry, control_freq: float, settle_steps: int = 10
+) -> np.ndarray:
+    """End-effector goals (K, 3) that bring the rod from ``eef_pos`` to ``pre_contact`` without
+    touching the box: up to the safe height, across above it, down behind the face, then hold.
+
+    Args:
+        eef_pos: (3,) current end-effector position, metres.
+        pre_contact: (3,) end-effector position to end at (behind the face, pushing height).
+        geometry: gives the safe height and speed.
+        control_freq: control steps per second; one goal per step.
+        settle_steps: steps holding the final goal so the arm comes to rest.
+    """
+    safe_z = geometry.table_z + float(geometry.box_size[2]) + geometry.safe_height + TIP_TO_SITE
+    corners = [eef_pos, [eef_pos[0], eef_pos[1], max(safe_z, eef_pos[2])],
+               [pre_contact[0], pre_contact[1], max(safe_z, eef_pos[2])], pre_contact]
+    step = geometry.approach_speed / control_freq
+    points = [np.asarray(eef_pos, dtype=float)]
+    for a, b in zip(corners[:-1], corners[1:]):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        points.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
+    points.extend([np.asarray(pre_contact, dtype=float)] * settle_steps)
+    return np.array(points[1:])

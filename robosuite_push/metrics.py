@@ -1,0 +1,55 @@
+"""Trajectory-tracking metrics, exactly as Table I of the report compares them.
+
+All functions take (T, 7) pose arrays ``[x, y, z, qw, qx, qy, qz]`` in metres, achieved and
+target at the same control steps, and are pure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def position_errors(achieved: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(T,) ``‖p_i − p_i*‖₂``, metres."""
+    return np.linalg.norm(achieved[:, :3] - target[:, :3], axis=1)
+
+
+def quaternion_differences(achieved: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(T,) ``1 − |q_i · q_i*|`` (0 for equal orientations, sign of the quaternion ignored)."""
+    return 1.0 - np.abs(np.sum(achieved[:, 3:7] * target[:, 3:7], axis=1))
+
+
+def yaw_errors(achieved: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(T,) signed yaw (about world z) of achieved relative to target, radians in (−π, π]."""
+    yaw_a = Rotation.from_quat(achieved[:, [4, 5, 6, 3]]).as_euler("ZYX")[:, 0]
+    yaw_t = Rotation.from_quat(target[:, [4, 5, 6, 3]]).as_euler("ZYX")[:, 0]
+    return (yaw_a - yaw_t + np.pi) % (2 * np.pi) - np.pi
+
+
+def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float]:
+    """The figures a run reports, for people (cm and degrees) as the report gives them."""
+    pos = position_errors(achieved, target)
+    yaw = np.abs(yaw_errors(achieved, target))
+    return {
+        "mean_position_error_cm": float(100 * pos.mean()),
+        "mean_quaternion_difference": float(quaternion_differences(achieved, target).mean()),
+        "mean_yaw_error_deg": float(np.degrees(yaw.mean())),
+        "max_yaw_error_deg": float(np.degrees(yaw.max())),
+        "final_position_error_cm": float(100 * pos[-1]),
+        "max_position_error_cm": float(100 * pos.max()),
+    }
+
+
+def pose_cost(achieved: np.ndarray, target: np.ndarray, w_l: float) -> np.ndarray:
+    """The report's objective (eq. 3), ``‖p − p*‖₂ + w_l (1 − |q · q*|)``, for (N, 7) poses.
+
+    Args:
+        achieved: (N, 7) or (7,) poses.
+        target: (7,) target pose.
+        w_l: weight of the orientation term (metres per unit of quaternion difference).
+    """
+    achieved = np.atleast_2d(achieved)
+    return np.linalg.norm(achieved[:, :3] - target[:3], axis=1) + w_l * (
+        1.0 - np.abs(achieved[:, 3:7] @ target[3:7])
+    )

@@ -1,0 +1,52 @@
+"""Plots of a run (matplotlib, headless): top view of the paths and errors over time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robosuite_push.metrics import position_errors, yaw_errors  # noqa: E402
+from robosuite_push.outputs.files import atomic_path  # noqa: E402
+
+
+def plot_trajectory(
+    path: str | Path,
+    times: np.ndarray,
+    target: np.ndarray,
+    runs: dict[str, np.ndarray],
+    title: str = "",
+) -> None:
+    """Top view of target and achieved box paths, and position / yaw error over time.
+
+    Args:
+        path: PNG to write (atomically).
+        times: (T,) seconds.
+        target: (T, 7) target poses, world frame.
+        runs: label → (T, 7) achieved poses (e.g. ``{"paper": ..., "baseline": ...}``).
+        title: figure title.
+    """
+    fig, (top, pos, yaw) = plt.subplots(1, 3, figsize=(15, 4.5), gridspec_kw={"width_ratios": [1.2, 1, 1]})
+    top.plot(100 * target[:, 0], 100 * target[:, 1], "r-", lw=3, alpha=0.5, label="target (video)")
+    for label, achieved in runs.items():
+        top.plot(100 * achieved[:, 0], 100 * achieved[:, 1], "-", lw=1.5, label=label)
+        pos.plot(times, 100 * position_errors(achieved, target), label=label)
+        yaw.plot(times, np.degrees(yaw_errors(achieved, target)), label=label)
+    top.plot(100 * target[0, 0], 100 * target[0, 1], "ko", ms=4)
+    top.set(xlabel="x (cm, world)", ylabel="y (cm, world)", title="top view")
+    top.set_aspect("equal", adjustable="datalim")
+    pos.set(xlabel="time (s)", ylabel="position error (cm)", title="position error")
+    yaw.set(xlabel="time (s)", ylabel="yaw error (deg)", title="yaw error")
+    for ax in (top, pos, yaw):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

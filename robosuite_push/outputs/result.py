@@ -1,0 +1,59 @@
+"""A run's result as a demo file: replayable states and actions plus what the search chose."""
+
+from __future__ import annotations
+
+import platform
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+from robosuite_push.demo.io import Demo
+from robosuite_push.imitation import ImitationResult
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and the packages a result depends on."""
+    out = {"python": platform.python_version()}
+    for name in ("robosuite", "mujoco", "numpy", "scipy", "opencv-python-headless", "h5py"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    from robosuite_push import __version__
+
+    out["robosuite_push"] = __version__
+    return out
+
+
+def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, Any], model_file: str) -> Demo:
+    """The executed run as a robosuite-style demo (see :mod:`robosuite_push.demo.io`).
+
+    ``states``/``actions`` cover the approach and the pushes; the per-push datasets have one
+    row per push, which starts at action ``approach_steps``.
+    """
+    return Demo(
+        env_info=demo.env_info,
+        target_times=demo.target_times,
+        target_poses=demo.target_poses,
+        states=result.states,
+        actions=result.actions,
+        model_file=model_file,
+        attrs={
+            "kind": "imitation",
+            "approach_steps": result.approach_steps,
+            "execution_dynamics": result.execution_dynamics,
+            "search_config": search_config,
+            "metrics": result.metrics,
+            "versions": versions(),
+            "source_demo": demo.attrs,
+        },
+        datasets={
+            "push/f": result.forces,
+            "push/contact": result.contacts,
+            "push/normal": result.normals,
+            "push/cost": result.costs,
+            "achieved/poses": result.achieved,
+            "errors/position_m": np.linalg.norm(result.achieved[:, :3] - result.targets[:, :3], axis=1),
+        },
+    )

@@ -1,0 +1,103 @@
+#!/usr/bin/env python
+"""Imitate a demo's box trajectory with the Panda: search in a cloned env, execute in a
+dynamics-randomized one, step by step.
+
+    python scripts/imitate.py                      # the shipped default demo, --method paper
+    python scripts/imitate.py --demo D.hdf5 --method baseline --seed 3 --out out/run
+
+Writes DIR/result.hdf5 (replayable robosuite-style demo of the executed run), DIR/metrics.json
+and DIR/trajectory.png.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, positive_int, quiet_robosuite, run  # noqa: E402
+
+DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
+METHODS = ("paper", "baseline")
+
+
+def main() -> int:
+    parser = ArgumentParser(prog="imitate.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--demo", default=str(DEFAULT_DEMO), help="demo file (default: demos/default.hdf5)")
+    parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
+    parser.add_argument("--samples", type=positive_int, default=None, help="candidates per step (paper: 30)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")
+    parser.add_argument("--gap", default="default", help="sim-to-real gap: default (±30%%), strong (±50%%), none")
+    parser.add_argument("--out", default=None, help="output folder (default: out/<demo>_<method>_s<seed>)")
+    parser.add_argument("--baseline", action="store_true", help="also run the baseline and print it beside")
+    parser.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args()
+
+    quiet_robosuite()
+    from robosuite_push.config import GapConfig
+    from robosuite_push.demo.io import read_demo, write_demo
+    from robosuite_push.errors import InputError
+    from robosuite_push.imitation import ImitationConfig, config_dict, imitate
+    from robosuite_push.outputs.files import write_json
+    from robosuite_push.outputs.plots import plot_trajectory
+    from robosuite_push.outputs.result import result_demo
+    from robosuite_push.search.methods import ConstantPush, PaperSearch
+
+    gap = GapConfig.named(args.gap)
+    demo_path = Path(args.demo)
+    out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"
+    outputs = [out / "result.hdf5", out / "metrics.json", out / "trajectory.png"]
+    if not args.force and any(p.exists() for p in outputs):
+        raise InputError(f"{out}: already holds results (use --force to overwrite)")
+    if not out.parent.is_dir() and out.parent != ROOT / "out":
+        raise InputError(f"{out}: folder {out.parent} does not exist")
+    demo = read_demo(demo_path)
+
+    def make_method(name: str):
+        if name == "paper":
+            return PaperSearch(samples=args.samples) if args.samples else PaperSearch()
+        return ConstantPush()
+
+    config = ImitationConfig(seed=args.seed, gap=gap)
+    method = make_method(args.method)
+    result = imitate(demo.env_info, demo.target_poses, method, config, progress=not args.no_progress)
+    runs = {args.method: result}
+    if args.baseline and args.method != "baseline":
+        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), config,
+                                   progress=not args.no_progress)
+
+    from robosuite_push.env.factory import make_env
+
+    model_file = make_env(demo.env_info).sim.model.get_xml()
+    metrics = dict(result.metrics)
+    metrics.update(method=args.method, samples=getattr(method, "samples", 1), seed=args.seed, demo=str(demo_path),
+                   gap=args.gap)
+    if "baseline" in runs and args.method != "baseline":
+        metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_demo(outputs[0], result_demo(demo, result, config_dict(method, config), model_file))
+    write_json(outputs[1], metrics)
+    plot_trajectory(outputs[2], demo.target_times, demo.target_poses,
+                    {name: r.achieved for name, r in runs.items()},
+                    title=f"{demo_path.name}: {args.method}, seed {args.seed}, gap {args.gap}")
+
+    rows = [(name, r.metrics) for name, r in runs.items()]
+    print(f"{'method':<10} {'pos err (cm)':>12} {'quat diff':>10} {'yaw err (deg)':>13} {'final (cm)':>10}"
+          f" {'evals':>7} {'time (s)':>8}")
+    for name, m in rows:
+        print(f"{name:<10} {m['mean_position_error_cm']:12.3f} {m['mean_quaternion_difference']:10.5f}"
+              f" {m['mean_yaw_error_deg']:13.3f} {m['final_position_error_cm']:10.3f}"
+              f" {m['candidate_evaluations']:7d} {m['wall_time_s']:8.1f}")
+    f = result.execution_dynamics["factors"]
+    print(f"execution dynamics (seed {args.seed}): box mass x{f['box_mass']:.3f}, box friction "
+          f"x{f['box_friction']:.3f}, table friction x{f['table_friction']:.3f}")
+    print(f"wrote {out}/result.hdf5, metrics.json, trajectory.png")
+    return 0
+
+
+if __name__ == "__main__":
+    run(main)
