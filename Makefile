@@ -18,7 +18,7 @@ $(STAMP): setup.py constraints.txt
 	$(PY) -m pip install -q --force-reinstall --no-deps -c constraints.txt opencv-python-headless
 	$(PY) -c "import cv2, sys; sys.exit('cv2 is not the headless build' if 'NONE' not in cv2.getBuildInformation().split('GUI:')[1].split()[0] else 0)"
 	@# robosuite warns at every import until it has a private macro file.
-	$(PY) $(VENV)/lib/python*/site-packages/robosuite/scripts/setup_macros.py > /dev/null
+	$(PY) -c "import pathlib, shutil, robosuite as r; d = pathlib.Path(r.__file__).parent; p = d / 'macros_private.py'; p.exists() or shutil.copy(d / 'macros.py', p)" 2>/dev/null
 	touch $(STAMP)
 
 demo: $(STAMP)
