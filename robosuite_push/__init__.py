@@ -6,6 +6,10 @@ Importing the package registers the ``PushBox`` task with robosuite::
     env = robosuite.make("PushBox", robots="Panda", controller_configs=robosuite_push.controller_config())
 """
 
+from robosuite_push._robosuite import import_robosuite
+
+import_robosuite()
+
 from robosuite_push.env.push_box import PushBox  # noqa: F401  (defining the class registers it)
 from robosuite_push.env.factory import CONTROLLER_CONFIG_PATH, controller_config  # noqa: F401
 

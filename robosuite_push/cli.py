@@ -44,10 +44,3 @@ def run(main: Callable[[], int | None]) -> NoReturn:
         print(f"{os.path.basename(sys.argv[0])}: interrupted", file=sys.stderr)
         sys.exit(130)
     sys.exit(status or 0)
-
-
-def quiet_robosuite() -> None:
-    """Silence robosuite's import-time warnings (missing private macros, optional robots)."""
-    import logging
-
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)

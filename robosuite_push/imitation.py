@@ -25,10 +25,10 @@ import numpy as np
 from tqdm import tqdm
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.ik import PushGeometry, face_frame, hold_action, push_action
+from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
 from robosuite_push.env.cloning import StateCloningWrapper
 from robosuite_push.env.execution import make_execution_env
-from robosuite_push.env.factory import make_env, unwrap
+from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.metrics import pose_cost, position_errors, summary
 from robosuite_push.search.methods import Method, StepContext
@@ -137,15 +137,32 @@ def imitate(
     pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
     pre_contact[2] = geometry.site_z
     eef = np.array(exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]])
-    for goal in _approach(eef, pre_contact, geometry):
+    for goal in approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ):
         execute(hold_action(goal))
     approach_steps = len(actions)
+
+    evaluations = 0
+    if hasattr(method, "calibrate"):
+        start_snapshot = execution.snapshot()
+
+        def open_loop_error(f: float) -> float:
+            nonlocal evaluations
+            search.restore(start_snapshot)
+            env = unwrap(search)
+            errors = []
+            for target in target_poses[1:]:
+                centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
+                search.step(push_action(env, Push(f, centre, normal), geometry))
+                errors.append(np.linalg.norm(env.box_pose[:3] - target[:3]))
+            evaluations += len(target_poses) - 1
+            return float(np.mean(errors))
+
+        method.calibrate(open_loop_error)
 
     steps = len(target_poses) - 1
     achieved = np.empty_like(target_poses)
     achieved[0] = exe.box_pose
     forces, contacts, normals, costs = (np.empty(steps), np.empty((steps, 3)), np.empty((steps, 3)), np.empty(steps))
-    evaluations = 0
     for i in tqdm(range(steps), desc=f"imitate ({method.name})", disable=not progress, unit="step"):
         target_next = target_poses[i + 1]
         exe.set_target(target_next)
@@ -205,13 +222,6 @@ def imitate(
         execution_dynamics=dynamics,
         metrics=metrics,
     )
-
-
-def _approach(eef: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry) -> np.ndarray:
-    from robosuite_push.control.ik import approach_waypoints
-    from robosuite_push.env.factory import CONTROL_FREQ
-
-    return approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ)
 
 
 def config_dict(method: Method, config: ImitationConfig) -> dict[str, Any]:

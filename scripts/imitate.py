@@ -11,13 +11,17 @@ and DIR/trajectory.png.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
+
+# The project's matrices are 7x7: threaded BLAS only adds overhead (and steals the other core).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, positive_int, quiet_robosuite, run  # noqa: E402
+from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 METHODS = ("paper", "baseline")
@@ -36,7 +40,6 @@ def main() -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
 
-    quiet_robosuite()
     from robosuite_push.config import GapConfig
     from robosuite_push.demo.io import read_demo, write_demo
     from robosuite_push.errors import InputError

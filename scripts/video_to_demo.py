@@ -10,12 +10,16 @@ the target trajectory and the raw detections.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
+# The project's matrices are 7x7: threaded BLAS only adds overhead (and steals the other core).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from robosuite_push.cli import ArgumentParser, quiet_robosuite, run  # noqa: E402
+from robosuite_push.cli import ArgumentParser, run  # noqa: E402
 
 
 def main() -> int:
@@ -28,7 +32,6 @@ def main() -> int:
     parser.add_argument("--force", action="store_true", help="overwrite an existing output file")
     args = parser.parse_args()
 
-    quiet_robosuite()
     from robosuite_push.config import SceneConfig
     from robosuite_push.demo.io import write_demo
     from robosuite_push.demo.make import demo_from_video

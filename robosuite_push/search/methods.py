@@ -11,9 +11,10 @@ scores each in the search env with the report's objective (eq. 3) and executes t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from robosuite_push.control.ik import Push
 
@@ -97,13 +98,25 @@ class ConstantPush:
     """The baseline: push the centre of the face with a constant force, every step.
 
     Attributes:
-        f: force, newtons (default: the middle of :class:`PaperSearch`'s range, as the
-            report's baseline took a fixed force inside its search range).
+        f: force, newtons. ``None`` (default): calibrated once before the run, as the force
+            whose open-loop push in the *search* env (nominal dynamics) follows the target best
+            — the strongest constant push one can choose without seeing the real dynamics.
+        f_range: interval searched by the calibration, newtons.
     """
 
-    f: float = 10.0
+    f: float | None = None
+    f_range: tuple[float, float] = (0.0, 20.0)
     samples: int = 1
     name: str = "baseline"
+
+    def calibrate(self, open_loop_error: Callable[[float], float], iterations: int = 12) -> float:
+        """Set ``f`` by golden-section search of ``open_loop_error(f)`` (metres) over ``f_range``."""
+        if self.f is not None:
+            return self.f
+        result = minimize_scalar(open_loop_error, bounds=self.f_range, method="bounded",
+                                 options={"maxiter": iterations, "xatol": 0.05})
+        self.f = float(result.x)
+        return self.f
 
     def propose(self, ctx: StepContext, rng: np.random.Generator) -> list[Push]:
         return [Push(self.f, ctx.face_centre, ctx.normal)]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -139,11 +140,17 @@ def _pick(corners, ids, tag_id: int, prev_centre: np.ndarray | None) -> np.ndarr
 
 
 def _open_video(path: Path) -> cv2.VideoCapture:
-    if cv2.videoio_registry.hasBackend(cv2.CAP_FFMPEG):
-        cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
-    else:  # pragma: no cover - OpenCV builds without FFmpeg
-        cap = cv2.VideoCapture(str(path))
-    return cap
+    # A file that is not a video makes FFmpeg and OpenCV print their own complaints to stderr;
+    # we report it in one line ourselves, so keep theirs quiet while opening.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # AV_LOG_QUIET, read when FFmpeg starts
+    level = cv2.getLogLevel()
+    cv2.setLogLevel(2)  # errors only
+    try:
+        if cv2.videoio_registry.hasBackend(cv2.CAP_FFMPEG):
+            return cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+        return cv2.VideoCapture(str(path))  # pragma: no cover - OpenCV builds without FFmpeg
+    finally:
+        cv2.setLogLevel(level)
 
 
 def detect_tag(

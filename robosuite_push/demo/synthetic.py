@@ -1,0 +1,675 @@
+"""The project's own demo: a video rendered from PushBox, with its ground truth.
+
+A Panda pushes a tagged box in PushBox under *hidden* dynamics (a box mass and frictions the demo
+does not declare), a camera across the table from the robot films it, and the video goes through
+the same video → demo stage as a real one (:func:`~robosuite_push.demo.make.demo_from_video`).
+Because the scene is simulated, the true box poses at every video frame are known, so the
+extraction can be measured, and the imitation does not get the true dynamics for free: the demo
+declares the *nominal* scene.
+
+The steps (each a function here, composed by :func:`make_synthetic_demo`):
+
+1. :func:`make_render_env`: PushBox with the hidden scene, an extra camera
+   (:func:`camera_pose`, :func:`look_at_quat`), an offscreen renderer and the ghost box hidden.
+2. :func:`simulate_push`: the rod approaches the box as in :mod:`robosuite_push.imitation`
+   (up, across, down behind the pushed face), then pushes with IK(f, n)
+   (:func:`~robosuite_push.control.ik.push_action`) with a person-like force profile
+   (:func:`force_profile`: rest, smooth ramp up, cruise, smooth ramp down, a slight tremor),
+   a few millimetres off the face centre so the box turns a few degrees. The peak force is
+   calibrated so the box travels :attr:`PushProfile.distance_m`. The full ``qpos`` is recorded at
+   every control step (20 Hz); time 0 is the first push step, the box at rest.
+3. :func:`interpolate_qpos`: the recording at the video's frame times (30 fps): linear for
+   positions and joint angles, slerp for the box's quaternion. The interpolated box pose *is*
+   the ground truth, since it is what is rendered.
+4. :func:`render_video`: each frame's ``qpos``, ``sim.forward()``, render, MPEG-4 part 2.
+5. :func:`camera_intrinsics`: the camera file, from the MuJoCo camera's vertical field of view.
+
+Conventions (DESIGN.md): SI units (degrees only in ``*_deg`` fields), world frame = robosuite's,
+quaternions ``(w, x, y, z)``, poses ``[x, y, z, qw, qx, qy, qz]``, times in seconds.
+
+Why the box used to look brown in renders: the ghost (target) box, a translucent red mocap box,
+sits exactly on the box at reset (its initial pose is the box's start pose) and tints it; the
+video hides it (alpha 0).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from robosuite_push.config import SceneConfig, TagPlacement
+from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
+from robosuite_push.demo.io import Demo, write_demo
+from robosuite_push.demo.placement import Placement
+from robosuite_push.env.pusher import ROD_RADIUS
+from robosuite_push.errors import InputError
+
+#: The box of the synthetic demo: extents (m), one 0.08 m tag (id 0) centred on the top face.
+BOX_SIZE = (0.20, 0.14, 0.12)
+BOX_TAGS = (TagPlacement(tag_id=0, face="+z", size=0.08),)
+
+#: What the demo declares (and the imitation's search env uses): 0.5 kg, friction 0.5.
+NOMINAL_SCENE = SceneConfig(box_size=BOX_SIZE, box_mass=0.5, tags=BOX_TAGS)
+
+#: What the video was really rendered with: heavier box, less friction. Hidden from the imitation.
+HIDDEN_SCENE = replace(
+    NOMINAL_SCENE,
+    box_mass=0.62,
+    box_friction=(0.42, 0.005, 0.0001),
+    table_friction=(0.45, 0.005, 0.0001),
+)
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+@dataclass(frozen=True)
+class PushProfile:
+    """The person-like push of the video.
+
+    The force magnitude is ``f(t) = f_peak · s(t) · (1 + tremor(t))`` (see :func:`force_profile`):
+    zero for ``rest_s``, a raised-cosine ramp up over ``ramp_up_s``, ``cruise_s`` at the peak, a
+    raised-cosine ramp down over ``ramp_down_s``, then zero (the box slides to rest).
+
+    Attributes:
+        rest_s: seconds of zero force at the start (the rod closes its standoff gap, the box rests).
+        ramp_up_s, cruise_s, ramp_down_s: seconds.
+        distance_m: path length the peak force is calibrated to (distance from the box's start to
+            its end position), metres.
+        f_peak: peak force, newtons; ``None``: calibrated to ``distance_m``.
+        contact_offset_m: contact point's offset from the pushed face's centre along the face's
+            tangent (see :func:`~robosuite_push.control.ik.face_frame`), metres; makes the box turn.
+        tremor: relative amplitude of a slow force fluctuation (three sines, 0.3–1.5 Hz, seeded).
+        push_axis: signed box axis the push drives the box along (``+1`` = +x, see ``face_frame``).
+    """
+
+    rest_s: float = 0.3
+    ramp_up_s: float = 1.2
+    cruise_s: float = 2.8
+    ramp_down_s: float = 1.5
+    distance_m: float = 0.45
+    f_peak: float | None = None
+    contact_offset_m: float = 0.0015
+    tremor: float = 0.05
+    push_axis: int = 1
+
+
+@dataclass(frozen=True)
+class CameraSetup:
+    """The camera that films the push: a pinhole looking at the path's midpoint.
+
+    Attributes:
+        name: MuJoCo camera name.
+        distance_m: from the camera to the look-at point (middle of the planned path, at the box's
+            top face), metres.
+        elevation_deg: angle of the line of sight below the horizontal, degrees.
+        azimuth_deg: direction from the look-at point to the camera, degrees from world +x
+            (0: across the table from the robot, which stands at −x).
+        fovy_deg: vertical field of view, degrees (MuJoCo's ``fovy``).
+        width, height: image size, pixels.
+        fps: video frame rate, frames per second.
+    """
+
+    name: str = "synthetic_cam"
+    distance_m: float = 0.70
+    elevation_deg: float = 50.0
+    azimuth_deg: float = 8.0
+    fovy_deg: float = 45.0
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+
+
+@dataclass(frozen=True)
+class SyntheticConfig:
+    """Everything that makes a synthetic demo.
+
+    Attributes:
+        hidden_scene: the scene the video is rendered in (the true dynamics).
+        nominal_scene: the scene the demo declares (what the imitation believes).
+        start_xy: (2,) planned start of the box centre, world frame, metres.
+        heading_deg: world direction of the push, degrees from +x (the box is turned so that its
+            ``push_axis`` points this way).
+        profile: the push.
+        camera: the camera.
+        n_frames: video frames (at ``camera.fps``), from the first push step.
+        seed: seeds the start-yaw and contact-offset jitter and the tremor's phases.
+        yaw_jitter_deg: half-width of the uniform jitter of the box's start yaw, degrees.
+        offset_jitter_m: half-width of the uniform jitter of the contact offset, metres.
+        placement: where :func:`demo_from_video` puts the path on the robot's table.
+    """
+
+    hidden_scene: SceneConfig = HIDDEN_SCENE
+    nominal_scene: SceneConfig = NOMINAL_SCENE
+    start_xy: tuple[float, float] = (-0.15, -0.225)
+    heading_deg: float = 90.0
+    profile: PushProfile = field(default_factory=PushProfile)
+    camera: CameraSetup = field(default_factory=CameraSetup)
+    n_frames: int = 200
+    seed: int = 0
+    yaw_jitter_deg: float = 2.0
+    offset_jitter_m: float = 0.0005
+    placement: Placement = field(default_factory=Placement)
+
+    def __post_init__(self) -> None:
+        if self.n_frames < 2:
+            raise InputError(f"synthetic demo: n_frames must be at least 2, got {self.n_frames}")
+        if abs(self.profile.push_axis) not in (1, 2):
+            raise InputError(f"synthetic demo: push_axis must be ±1 or ±2, got {self.profile.push_axis}")
+
+
+# --------------------------------------------------------------------------- pure functions
+
+
+def _raised_cosine(x: np.ndarray) -> np.ndarray:
+    """0 for x ≤ 0, 1 for x ≥ 1, ``(1 − cos πx) / 2`` between (C¹-smooth)."""
+    x = np.clip(x, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * x)
+
+
+def tremor_parameters(rng: np.random.Generator) -> dict[str, list[float]]:
+    """Frequencies (Hz), relative amplitudes and phases (rad) of the three tremor sines."""
+    return {
+        "freq_hz": [float(v) for v in rng.uniform([0.3, 0.6, 1.0], [0.6, 1.0, 1.5])],
+        "amplitude": [0.6, 0.3, 0.1],
+        "phase_rad": [float(v) for v in rng.uniform(0.0, 2 * np.pi, 3)],
+    }
+
+
+def force_profile(
+    t: np.ndarray | float, profile: PushProfile, f_peak: float, tremor: dict[str, list[float]] | None = None
+) -> np.ndarray:
+    """Push force magnitude at times ``t`` (seconds from the first push step), newtons.
+
+    ``f_peak · s(t) · (1 + profile.tremor · Σ a_k sin(2π f_k t + φ_k))``, ``s`` the smooth
+    trapezoid of :class:`PushProfile`; never negative.
+    """
+    t = np.asarray(t, dtype=float)
+    up = _raised_cosine((t - profile.rest_s) / profile.ramp_up_s)
+    t_down = profile.rest_s + profile.ramp_up_s + profile.cruise_s
+    down = 1.0 - _raised_cosine((t - t_down) / profile.ramp_down_s)
+    wobble = np.zeros_like(t)
+    if tremor is not None and profile.tremor:
+        for f, a, p in zip(tremor["freq_hz"], tremor["amplitude"], tremor["phase_rad"]):
+            wobble = wobble + a * np.sin(2 * np.pi * f * t + p)
+    return np.maximum(0.0, f_peak * up * down * (1.0 + profile.tremor * wobble))
+
+
+def look_at_quat(position: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(4,) ``(w, x, y, z)`` world orientation of a MuJoCo camera at ``position`` looking at
+    ``target`` (both (3,) metres, world frame), its image upright (camera x horizontal).
+
+    A MuJoCo camera looks along its −z axis, with y up in the image and x to the right.
+    """
+    forward = np.asarray(target, dtype=float) - np.asarray(position, dtype=float)
+    forward /= np.linalg.norm(forward)
+    z = -forward
+    x = np.cross([0.0, 0.0, 1.0], z)
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("look_at_quat: the camera looks straight up or down; the image's up is undefined")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    q = Rotation.from_matrix(np.column_stack([x, y, z])).as_quat()
+    return np.roll(q, 1)
+
+
+def planned_path_midpoint(config: SyntheticConfig) -> np.ndarray:
+    """(3,) world point midway along the planned path, at the box's top face, metres."""
+    heading = np.deg2rad(config.heading_deg)
+    mid = np.asarray(config.start_xy, dtype=float) + 0.5 * config.profile.distance_m * np.array(
+        [np.cos(heading), np.sin(heading)]
+    )
+    return np.array([mid[0], mid[1], config.hidden_scene.table_top_z + float(config.hidden_scene.box_size[2])])
+
+
+def camera_pose(config: SyntheticConfig) -> tuple[np.ndarray, np.ndarray]:
+    """World position (3,) metres and orientation (4,) ``(w, x, y, z)`` of the video's camera."""
+    cam = config.camera
+    target = planned_path_midpoint(config)
+    el, az = np.deg2rad(cam.elevation_deg), np.deg2rad(cam.azimuth_deg)
+    position = target + cam.distance_m * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return position, look_at_quat(position, target)
+
+
+def camera_to_world_opencv(position: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:
+    """(4, 4) pose of the camera's *OpenCV* frame (x right, y down, z forward) in the world.
+
+    The MuJoCo camera frame (x right, y up, looking along −z) turned by 180° about x.
+    """
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_quat(np.roll(quat_wxyz, -1)).as_matrix() @ np.diag([1.0, -1.0, -1.0])
+    out[:3, 3] = position
+    return out
+
+
+def camera_intrinsics(camera: CameraSetup, tag_size_m: float, tag_id: int = 0):
+    """The camera file of a MuJoCo camera: square pixels, ``fy = (H/2) / tan(fovy/2)``,
+    ``fx = fy``, principal point at the image centre in OpenCV's pixel-centre convention
+    (``cx = W/2 − 0.5``, ``cy = H/2 − 0.5``), zero distortion.
+
+    Returns:
+        :class:`~robosuite_push.vision.camera.CameraIntrinsics`.
+    """
+    from robosuite_push.vision.camera import CameraIntrinsics
+
+    fy = 0.5 * camera.height / math.tan(0.5 * math.radians(camera.fovy_deg))
+    return CameraIntrinsics(
+        camera.width,
+        camera.height,
+        fy,
+        fy,
+        0.5 * camera.width - 0.5,
+        0.5 * camera.height - 0.5,
+        distortion=np.zeros(5),
+        fps=float(camera.fps),
+        tag_family="tag36h11",
+        tag_size_m=float(tag_size_m),
+        tag_id=int(tag_id),
+    )
+
+
+def start_pose(config: SyntheticConfig, yaw_jitter_rad: float = 0.0) -> np.ndarray:
+    """(7,) start pose of the box (world frame), its ``push_axis`` along ``heading_deg`` turned by
+    ``yaw_jitter_rad``, resting on the table."""
+    axis = config.profile.push_axis
+    axis_yaw = {1: 0.0, -1: np.pi, 2: 0.5 * np.pi, -2: -0.5 * np.pi}[axis]
+    yaw = np.deg2rad(config.heading_deg) - axis_yaw + yaw_jitter_rad
+    quat = np.roll(Rotation.from_euler("z", yaw).as_quat(), 1)
+    return np.array([*config.start_xy, config.hidden_scene.box_rest_z(), *quat])
+
+
+def interpolate_qpos(
+    times: np.ndarray, qpos: np.ndarray, query_times: np.ndarray, quat_addrs: Iterable[int] = ()
+) -> np.ndarray:
+    """``qpos`` (K, nq) sampled at ``times`` (K,) seconds, at ``query_times`` (F,) seconds.
+
+    Every coordinate is interpolated linearly (positions, joint angles), except the unit
+    quaternions ``qpos[:, a:a+4]`` ``(w, x, y, z)`` for each ``a`` in ``quat_addrs`` (free joints'
+    orientations), which are slerped. ``query_times`` must lie within ``[times[0], times[-1]]``.
+    """
+    times = np.asarray(times, dtype=float)
+    qpos = np.asarray(qpos, dtype=float)
+    query = np.asarray(query_times, dtype=float)
+    if query.min() < times[0] - 1e-12 or query.max() > times[-1] + 1e-12:
+        raise ValueError("interpolate_qpos: query times outside the recorded span")
+    query = np.clip(query, times[0], times[-1])
+    out = np.column_stack([np.interp(query, times, qpos[:, j]) for j in range(qpos.shape[1])])
+    for a in quat_addrs:
+        slerp = Slerp(times, Rotation.from_quat(qpos[:, [a + 1, a + 2, a + 3, a]]))
+        q = np.roll(slerp(query).as_quat(), 1, axis=1)
+        q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+        out[:, a : a + 4] = q
+    return out
+
+
+def relative_truth(box_poses: np.ndarray) -> np.ndarray:
+    """(F, 4, 4) true motion relative to the first pose, ``B_0⁻¹ B_i``, in the box's initial frame,
+    from world box poses (F, 7); what :func:`~robosuite_push.vision.relative_box_motion` estimates."""
+    from robosuite_push.vision import invert_transforms, poses_to_matrices
+
+    b = poses_to_matrices(box_poses)
+    return invert_transforms(b[0]) @ b
+
+
+def motion_errors(estimated: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame errors of estimated relative motions (F, 4, 4) against the true ones (F, 4, 4).
+
+    Returns:
+        position: (F,) ‖t_est − t_true‖, metres; yaw: (F,) |yaw_est − yaw_true| about the motions'
+        z axis, radians.
+    """
+    est, tru = np.asarray(estimated, dtype=float), np.asarray(truth, dtype=float)
+    position = np.linalg.norm(est[:, :3, 3] - tru[:, :3, 3], axis=1)
+    yaw_e = np.arctan2(est[:, 1, 0], est[:, 0, 0])
+    yaw_t = np.arctan2(tru[:, 1, 0], tru[:, 0, 0])
+    yaw = np.abs((yaw_e - yaw_t + np.pi) % (2 * np.pi) - np.pi)
+    return position, yaw
+
+
+def error_summary(position: np.ndarray, yaw: np.ndarray) -> dict[str, float]:
+    """Mean and max of :func:`motion_errors`, in millimetres and degrees (for people)."""
+    return {
+        "mean_position_error_mm": float(1000 * np.mean(position)),
+        "max_position_error_mm": float(1000 * np.max(position)),
+        "mean_yaw_error_deg": float(np.degrees(np.mean(yaw))),
+        "max_yaw_error_deg": float(np.degrees(np.max(yaw))),
+    }
+
+
+# --------------------------------------------------------------------------- simulation
+
+
+@dataclass
+class PushRecording:
+    """What :func:`simulate_push` recorded, one row per control step from the first push step.
+
+    Attributes:
+        times: (K,) seconds from the first push step (``k / control_freq``).
+        qpos: (K, nq) full MuJoCo ``qpos`` before push step ``k`` (row K−1: after the last step).
+        box_poses: (K, 7) box pose, world frame (the box's slice of ``qpos``).
+        forces: (K−1,) commanded push force of each step, newtons.
+        f_peak: the peak force used, newtons.
+        contact_offset_m: the contact offset used (with its jitter), metres.
+        start_pose: (7,) the box's start pose, world frame.
+        approach_steps: control steps of the approach before time 0.
+        calibration: ``(f_peak, distance_m)`` of every calibration run.
+    """
+
+    times: np.ndarray
+    qpos: np.ndarray
+    box_poses: np.ndarray
+    forces: np.ndarray
+    f_peak: float
+    contact_offset_m: float
+    start_pose: np.ndarray
+    approach_steps: int
+    calibration: list[tuple[float, float]]
+
+    @property
+    def distance_m(self) -> float:
+        """Distance from the box's start to its end position, metres."""
+        return float(np.linalg.norm(self.box_poses[-1, :2] - self.box_poses[0, :2]))
+
+
+def make_render_env(config: SyntheticConfig, box_init_pose: np.ndarray):
+    """PushBox with the hidden scene, the video's camera, an offscreen renderer; ghost box hidden."""
+    from robosuite_push.env.factory import env_info, make_env
+
+    position, quat = camera_pose(config)
+    cameras = {config.camera.name: {"pos": position.tolist(), "quat": quat.tolist(), "fovy": config.camera.fovy_deg}}
+    env = make_env(env_info(config.hidden_scene, box_init_pose, extra_cameras=cameras), has_offscreen_renderer=True)
+    ghost = env.sim.model.geom_name2id("ghost_vis")
+    env.sim.model.geom_rgba[ghost, 3] = 0.0
+    return env
+
+
+def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> PushRecording:
+    """Approach, then push for the video's duration; calibrate ``f_peak`` if not given.
+
+    ``env`` comes from :func:`make_render_env` (freshly reset, the box at its start pose). Draws
+    from ``rng``: the contact-offset jitter, then the tremor's parameters (the start-yaw jitter is
+    drawn by the caller, before the env is built).
+    """
+    from robosuite_push.env.cloning import restore_snapshot, take_snapshot
+    from robosuite_push.env.factory import CONTROL_FREQ
+
+    scene, profile = config.hidden_scene, config.profile
+    geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
+    offset = profile.contact_offset_m + rng.uniform(-config.offset_jitter_m, config.offset_jitter_m)
+    tremor = tremor_parameters(rng)
+    start = env.box_pose
+
+    # Approach, as imitation.py does: up, across above the box, down behind the pushed face.
+    centre, normal, _ = face_frame(start, profile.push_axis, scene.box_size)
+    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
+    pre_contact[2] = geometry.site_z
+    eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+    waypoints = approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ)
+    for goal in waypoints:
+        env.step(hold_action(goal))
+    snapshot = take_snapshot(env)
+
+    steps = int(math.ceil((config.n_frames - 1) / config.camera.fps * CONTROL_FREQ - 1e-9))
+    times = np.arange(steps + 1) / CONTROL_FREQ
+
+    def run(f_peak: float) -> tuple[np.ndarray, np.ndarray]:
+        restore_snapshot(env, snapshot)
+        forces = force_profile(times[:-1], profile, f_peak, tremor)
+        qpos = [np.array(env.sim.data.qpos)]
+        for f in forces:
+            c, n, tangent = face_frame(env.box_pose, profile.push_axis, scene.box_size)
+            env.step(push_action(env, Push(float(f), c + offset * tangent, n), geometry))
+            qpos.append(np.array(env.sim.data.qpos))
+        return np.array(qpos), forces
+
+    adr = env.box_qpos_adr
+    calibration: list[tuple[float, float]] = []
+    if profile.f_peak is not None:
+        f_peak = float(profile.f_peak)
+        qpos, forces = run(f_peak)
+    else:
+        f_peak, qpos, forces = _calibrate(run, adr, profile.distance_m, calibration)
+    return PushRecording(
+        times=times,
+        qpos=qpos,
+        box_poses=qpos[:, adr : adr + 7].copy(),
+        forces=forces,
+        f_peak=f_peak,
+        contact_offset_m=float(offset),
+        start_pose=start,
+        approach_steps=len(waypoints),
+        calibration=calibration,
+    )
+
+
+def _calibrate(run, adr: int, distance: float, log: list[tuple[float, float]], tol: float = 0.001, max_runs: int = 10):
+    """Secant search (kept inside a bracket once one is found) for the peak force whose push
+    travels ``distance`` metres. Returns ``(f_peak, qpos, forces)`` of the best run."""
+    def travelled(qpos: np.ndarray) -> float:
+        return float(np.linalg.norm(qpos[-1, adr : adr + 2] - qpos[0, adr : adr + 2]))
+
+    best = None
+    lo, hi = (0.0, 0.0), None  # (force, distance) below / above the goal
+    f_a, f_b = 20.0, 30.0
+    d_a = None
+    for k in range(max_runs):
+        f = f_a if k == 0 else f_b
+        qpos, forces = run(f)
+        d = travelled(qpos)
+        log.append((float(f), d))
+        if best is None or abs(d - distance) < abs(best[3] - distance):
+            best = (f, qpos, forces, d)
+        if abs(d - distance) <= tol:
+            break
+        if d < distance:
+            lo = max(lo, (f, d))
+        elif hi is None or f < hi[0]:
+            hi = (f, d)
+        if k == 0:
+            d_a = d
+            continue
+        # Secant through the last two runs, clamped into the bracket.
+        slope = (d - d_a) / (f - f_a) if f != f_a else 0.0
+        f_next = f + (distance - d) / slope if slope > 1e-6 else f * 1.5
+        if hi is not None and not lo[0] < f_next < hi[0]:
+            f_next = 0.5 * (lo[0] + hi[0])
+        f_a, d_a, f_b = f, d, float(np.clip(f_next, 1.0, 200.0))
+    assert best is not None
+    return float(best[0]), best[1], best[2]
+
+
+# --------------------------------------------------------------------------- rendering
+
+
+def frame_times(config: SyntheticConfig) -> np.ndarray:
+    """(F,) video frame times, seconds from the first push step (``j / fps``)."""
+    return np.arange(config.n_frames) / float(config.camera.fps)
+
+
+def render_frames(env, qpos_frames: np.ndarray, camera: CameraSetup) -> Iterator[np.ndarray]:
+    """Render each row of ``qpos_frames`` (F, nq) from ``camera``: (H, W, 3) RGB uint8, upright.
+
+    Only positions are set (velocities zeroed): rendering needs ``sim.forward()`` only.
+    """
+    sim = env.sim
+    for q in qpos_frames:
+        sim.data.qpos[:] = q
+        sim.data.qvel[:] = 0.0
+        sim.forward()
+        yield sim.render(width=camera.width, height=camera.height, camera_name=camera.name)[::-1]
+
+
+def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float, size: tuple[int, int]) -> int:
+    """Write RGB frames (H, W, 3) uint8 to an MPEG-4 part 2 file (``cv2.VideoWriter``, ``mp4v``).
+
+    Args:
+        size: ``(width, height)`` pixels. Returns the number of frames written.
+    """
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), tuple(size))
+    if not writer.isOpened():
+        raise InputError(f"{path}: cannot open a video writer (mp4v)")
+    n = 0
+    try:
+        for frame in frames:
+            writer.write(np.ascontiguousarray(frame[..., ::-1]))
+            n += 1
+    finally:
+        writer.release()
+    return n
+
+
+# --------------------------------------------------------------------------- the whole thing
+
+
+@dataclass
+class SyntheticResult:
+    """What :func:`make_synthetic_demo` made.
+
+    Attributes:
+        demo: the demo (as written).
+        paths: ``{"demo", "video", "camera"}`` file paths.
+        recording: the simulated push.
+        truth_times: (F,) frame times, seconds; truth_poses: (F, 7) true box poses, world frame.
+        frame_errors: :func:`error_summary` of the extracted per-frame motion vs the truth.
+        target_errors: the same for the demo's placed 20 Hz targets vs the placed truth.
+        timings_s: seconds per stage.
+    """
+
+    demo: Demo
+    paths: dict[str, Path]
+    recording: PushRecording
+    truth_times: np.ndarray
+    truth_poses: np.ndarray
+    frame_errors: dict[str, float]
+    target_errors: dict[str, float]
+    timings_s: dict[str, float]
+
+
+def output_paths(demo_path: str | Path) -> dict[str, Path]:
+    """The files beside ``demo_path`` (``D.hdf5`` → ``D.mp4``, ``D_camera.json``)."""
+    demo_path = Path(demo_path)
+    return {
+        "demo": demo_path,
+        "video": demo_path.with_suffix(".mp4"),
+        "camera": demo_path.with_name(demo_path.stem + "_camera.json"),
+    }
+
+
+def make_synthetic_demo(demo_path: str | Path, config: SyntheticConfig = SyntheticConfig(), overwrite: bool = False) -> SyntheticResult:
+    """Render the synthetic push and turn it into a demo with its ground truth.
+
+    Writes ``demo_path`` (hdf5), the video and the camera file beside it (:func:`output_paths`).
+    The demo is :func:`~robosuite_push.demo.make.demo_from_video` of the video with the
+    *nominal* scene, plus datasets ``truth/box_poses`` (F, 7) (world frame of the rendering scene)
+    and ``truth/times`` (F,), and the attribute ``synthetic`` (hidden dynamics, push, camera, seed,
+    extraction errors).
+
+    Raises:
+        InputError: an output exists and not ``overwrite``; the folder is missing; the path cannot
+            be placed on the robot's table.
+    """
+    from robosuite_push.demo.make import demo_from_video
+    from robosuite_push.vision import TagTrack, interpolate_gaps, relative_box_motion, tag_to_box_transform
+
+    paths = output_paths(demo_path)
+    if not paths["demo"].parent.is_dir():
+        raise InputError(f"{paths['demo']}: folder {paths['demo'].parent} does not exist")
+    existing = [str(p) for p in paths.values() if p.exists()]
+    if existing and not overwrite:
+        raise InputError(f"{', '.join(existing)}: exists (use --force to overwrite)")
+
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = now - clock
+        clock = now
+
+    rng = np.random.default_rng(config.seed)
+    yaw_jitter = float(rng.uniform(-1.0, 1.0) * np.deg2rad(config.yaw_jitter_deg))
+    env = make_render_env(config, start_pose(config, yaw_jitter))
+    lap("build_env")
+    recording = simulate_push(env, config, rng)
+    lap("simulate")
+
+    times = frame_times(config)
+    qpos_frames = interpolate_qpos(recording.times, recording.qpos, times, [env.box_qpos_adr])
+    truth = qpos_frames[:, env.box_qpos_adr : env.box_qpos_adr + 7].copy()
+    cam = config.camera
+    n = write_video(paths["video"], render_frames(env, qpos_frames, cam), cam.fps, (cam.width, cam.height))
+    env.close()
+    lap("render")
+
+    tag = config.hidden_scene.tags[0]
+    intrinsics = camera_intrinsics(cam, tag.size, tag.tag_id)
+    paths["camera"].write_text(json.dumps(intrinsics.to_dict(), indent=2) + "\n")
+    demo = demo_from_video(paths["video"], paths["camera"], config.nominal_scene, config.placement)
+    lap("video_to_demo")
+
+    # Extraction accuracy: the demo's own detections, through the same chain, against the truth.
+    track = TagTrack(
+        camera_poses=demo.datasets["tag/camera_poses"],
+        detected=demo.datasets["tag/detected"],
+        reprojection_error_px=demo.datasets["tag/reprojection_error_px"],
+        times=demo.datasets["tag/times"],
+        fps=cam.fps,
+        video_name=paths["video"].name,
+        video_sha256=str(demo.attrs["video_sha256"]),
+        tag_id=tag.tag_id,
+        tag_size_m=tag.size,
+    )
+    motions = relative_box_motion(interpolate_gaps(track), tag_to_box_transform(np.asarray(config.nominal_scene.box_size)))
+    frame_errors = error_summary(*motion_errors(motions, relative_truth(truth)))
+    # The placed targets against the truth placed the same way: P_0* · B_0⁻¹ B(t) at the target times.
+    from robosuite_push.vision import poses_to_matrices
+
+    truth_targets = interpolate_qpos(recording.times, recording.box_poses, demo.target_times, [3])
+    placed_truth = poses_to_matrices(demo.target_poses[0]) @ relative_truth(truth_targets)
+    target_errors = error_summary(*motion_errors(poses_to_matrices(demo.target_poses), placed_truth))
+
+    position, quat = camera_pose(config)
+    demo.attrs["synthetic"] = {
+        "seed": config.seed,
+        "hidden_scene": config.hidden_scene.to_dict(),
+        "hidden_box_mass_kg": config.hidden_scene.box_mass,
+        "hidden_box_friction": list(config.hidden_scene.box_friction),
+        "hidden_table_friction": list(config.hidden_scene.table_friction),
+        "nominal_scene": config.nominal_scene.to_dict(),
+        "push": {
+            **asdict(config.profile),
+            "f_peak_used_n": recording.f_peak,
+            "contact_offset_used_m": recording.contact_offset_m,
+            "start_pose": recording.start_pose.tolist(),
+            "start_yaw_jitter_rad": yaw_jitter,
+            "distance_travelled_m": recording.distance_m,
+            "approach_steps": recording.approach_steps,
+            "calibration_runs": [list(c) for c in recording.calibration],
+        },
+        "camera": {
+            **asdict(cam),
+            "pos": position.tolist(),
+            "quat_wxyz": quat.tolist(),
+            "T_world_camera_opencv": camera_to_world_opencv(position, quat).tolist(),
+        },
+        "frames_rendered": n,
+        "extraction_error_frames": frame_errors,
+        "extraction_error_targets": target_errors,
+    }
+    demo.datasets["truth/box_poses"] = truth
+    demo.datasets["truth/times"] = times
+    demo.datasets["truth/control_box_poses"] = recording.box_poses
+    demo.datasets["truth/control_times"] = recording.times
+    demo.datasets["truth/push_forces"] = recording.forces
+    write_demo(paths["demo"], demo)
+    lap("write")
+    return SyntheticResult(demo, paths, recording, times, truth, frame_errors, target_errors, timings)

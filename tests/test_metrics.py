@@ -1,0 +1,44 @@
+"""The metrics of Table I, on poses whose errors are known."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from robosuite_push.metrics import pose_cost, position_errors, quaternion_differences, summary, yaw_errors
+
+
+def poses(xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    q = Rotation.from_euler("z", np.asarray(yaw)[:, None]).as_quat().reshape(-1, 4)
+    return np.column_stack([xy, np.full(len(yaw), 0.85), q[:, 3], q[:, :3]])
+
+
+def test_known_errors():
+    t = np.linspace(0, 1, 11)
+    target = poses(np.column_stack([t, 0 * t]), 0 * t)
+    achieved = poses(np.column_stack([t, 0 * t + 0.02]), np.full(11, np.deg2rad(2.0)))
+    np.testing.assert_allclose(position_errors(achieved, target), 0.02)
+    np.testing.assert_allclose(np.degrees(yaw_errors(achieved, target)), 2.0)
+    np.testing.assert_allclose(quaternion_differences(achieved, target), 1 - np.cos(np.deg2rad(1.0)))
+    s = summary(achieved, target)
+    assert abs(s["mean_position_error_cm"] - 2.0) < 1e-9 and abs(s["mean_yaw_error_deg"] - 2.0) < 1e-9
+
+
+def test_quaternion_sign_does_not_count():
+    target = poses(np.zeros((1, 2)), np.array([0.3]))
+    flipped = target.copy()
+    flipped[:, 3:] *= -1
+    assert quaternion_differences(flipped, target)[0] < 1e-12
+    assert pose_cost(flipped, target[0], w_l=100.0)[0] < 1e-12
+
+
+def test_yaw_wraps():
+    a, b = poses(np.zeros((1, 2)), np.array([np.pi - 0.01])), poses(np.zeros((1, 2)), np.array([-np.pi + 0.01]))
+    assert abs(yaw_errors(a, b)[0] + 0.02) < 1e-9
+
+
+def test_pose_cost_is_eq3():
+    target = poses(np.zeros((1, 2)), np.array([0.0]))[0]
+    cand = poses(np.array([[0.03, 0.04]]), np.array([np.deg2rad(10.0)]))
+    expected = 0.05 + 7.0 * (1 - np.cos(np.deg2rad(5.0)))
+    assert abs(pose_cost(cand, target, w_l=7.0)[0] - expected) < 1e-12
