@@ -27,10 +27,12 @@ from tqdm import tqdm
 from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
 from robosuite_push.env.cloning import StateCloningWrapper
-from robosuite_push.env.execution import make_execution_env
+from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.env.pusher import ROD_RADIUS
-from robosuite_push.metrics import pose_cost, position_errors, summary
+from robosuite_push.metrics import summary
+from robosuite_push.search.evaluate import SerialEvaluator
+from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
 from robosuite_push.search.methods import Method, StepContext
 
 
@@ -45,12 +47,16 @@ class ImitationConfig:
             100 makes 1° of yaw cost as much as 3.8 mm).
         push_axis: signed box axis to push along (``+1`` = +x … ``-2`` = −y); ``None``: the
             axis closest to the demo's net displacement.
+        horizon: control steps each candidate is scored over (receding horizon; 1 = the report).
+        identification: fit the search env's box mass and friction online; ``None``: off.
     """
 
     seed: int = 0
     gap: GapConfig | None = field(default_factory=GapConfig)
     w_l: float = 100.0
     push_axis: int | None = None
+    horizon: int = 1
+    identification: IdentificationConfig | None = None
 
 
 @dataclass
@@ -65,8 +71,10 @@ class ImitationResult:
         targets: (T, 7) the target poses.
         forces: (T−1,) executed push force f, newtons.
         contacts: (T−1, 3) executed contact points, world frame, metres.
-        normals: (T−1, 3) executed push directions, world frame.
-        costs: (T−1,) eq. 3 cost of the executed push in the search env.
+        normals: (T−1, 3) inward normals of the pushed face, world frame.
+        directions: (T−1, 3) executed force directions, world frame.
+        costs: (T−1,) eq. 3 cost of the executed push in the search env (NaN: no search).
+        predicted: (T−1, 7) the search env's prediction of the box pose after each push.
         execution_dynamics: nominal and drawn dynamics of the execution env.
         metrics: :func:`robosuite_push.metrics.summary` plus counts and wall time.
     """
@@ -79,7 +87,9 @@ class ImitationResult:
     forces: np.ndarray
     contacts: np.ndarray
     normals: np.ndarray
+    directions: np.ndarray
     costs: np.ndarray
+    predicted: np.ndarray
     execution_dynamics: dict[str, Any]
     metrics: dict[str, Any]
 
@@ -108,20 +118,27 @@ def imitate(
     Args:
         env_info: the demo's ``robosuite.make`` kwargs (the box starts at ``target_poses[0]``).
         target_poses: (T, 7) world-frame targets at the control frequency.
-        method: proposes candidate pushes per step.
-        config: seed, gap and objective weight.
+        method: proposes candidate pushes per step (ask/tell).
+        config: seed, gap, objective weight, horizon, identification.
         progress: show a tqdm progress bar.
         on_step: called with the step index after each executed push.
     """
     start = time.perf_counter()
+    target_poses = np.asarray(target_poses, dtype=float)
     scene = SceneConfig.from_dict(env_info["scene"])
     geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
     push_axis = config.push_axis or dominant_push_axis(target_poses)
+    face_axis = abs(push_axis) - 1
+    face_half_width = 0.5 * float(scene.box_size[1 - face_axis])
     rng = np.random.default_rng(config.seed)
 
     search = StateCloningWrapper(make_env(env_info))
     execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
+    evaluator = SerialEvaluator(search, geometry, config.w_l, config.horizon)
+    identifier = None
+    if config.identification is not None:
+        identifier = OnlineIdentifier(search, read_dynamics(search), config.identification, config.seed)
 
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
@@ -141,63 +158,49 @@ def imitate(
         execute(hold_action(goal))
     approach_steps = len(actions)
 
-    evaluations = 0
     if hasattr(method, "calibrate"):
-        start_snapshot = execution.snapshot()
-
-        def open_loop_error(f: float) -> float:
-            nonlocal evaluations
-            search.restore(start_snapshot)
-            env = unwrap(search)
-            errors = []
-            for target in target_poses[1:]:
-                centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
-                search.step(push_action(env, Push(f, centre, normal), geometry))
-                errors.append(np.linalg.norm(env.box_pose[:3] - target[:3]))
-            evaluations += len(target_poses) - 1
-            return float(np.mean(errors))
-
-        method.calibrate(open_loop_error)
+        method.calibrate(_open_loop_error(evaluator, execution.snapshot(), target_poses, push_axis, scene))
 
     steps = len(target_poses) - 1
     achieved = np.empty_like(target_poses)
     achieved[0] = exe.box_pose
-    forces, contacts, normals, costs = (np.empty(steps), np.empty((steps, 3)), np.empty((steps, 3)), np.empty(steps))
+    forces, costs = np.empty(steps), np.full(steps, np.nan)
+    contacts, normals, directions = np.empty((steps, 3)), np.empty((steps, 3)), np.empty((steps, 3))
+    predicted, nominal_predicted = np.full((steps, 7), np.nan), np.full((steps, 7), np.nan)
     for i in tqdm(range(steps), desc=f"imitate ({method.name})", disable=not progress, unit="step"):
-        target_next = target_poses[i + 1]
-        exe.set_target(target_next)
+        exe.set_target(target_poses[i + 1])
         box_pose = exe.box_pose
         centre, normal, tangent = face_frame(box_pose, push_axis, scene.box_size)
-        ctx = StepContext(
-            step=i,
-            box_pose=box_pose,
-            target_now=target_poses[i],
-            target_next=target_next,
-            error=float(np.linalg.norm(box_pose[:3] - target_poses[i, :3])),
-            face_centre=centre,
-            normal=normal,
-            tangent=tangent,
-        )
-        pushes = method.propose(ctx, rng)
-        if len(pushes) == 1:
-            best, best_action, cost = 0, push_action(exe, pushes[0], geometry), np.nan
-        else:
-            snapshot = execution.snapshot()
-            candidate_actions, outcomes = [], np.empty((len(pushes), 7))
-            for k, push in enumerate(pushes):
-                search.restore(snapshot)
-                action = push_action(unwrap(search), push, geometry)
-                search.step(action)
-                candidate_actions.append(action)
-                outcomes[k] = unwrap(search).box_pose
-            candidate_costs = pose_cost(outcomes, target_next, config.w_l)
-            evaluations += len(pushes)
-            method.tell(ctx, pushes, candidate_costs)
-            best = int(np.argmin(candidate_costs))
-            best_action, cost = candidate_actions[best], float(candidate_costs[best])
+        ctx = StepContext(step=i, box_pose=box_pose, target_now=target_poses[i], target_next=target_poses[i + 1],
+                          error=float(np.linalg.norm(box_pose[:3] - target_poses[i, :3])),
+                          face_centre=centre, normal=normal, tangent=tangent, face_half_width=face_half_width)
+        snapshot = execution.snapshot() if (method.searches or identifier) else None
+        method.begin(ctx, rng)
+        best_push, best_action, best_cost = None, None, np.inf
+        while pushes := method.ask():
+            if not method.searches:
+                best_push, best_action = pushes[0], push_action(exe, pushes[0], geometry)
+                continue
+            cand_costs, cand_actions, outcomes = evaluator.evaluate(snapshot, pushes, target_poses[i + 1:])
+            cand_costs += np.array([p.penalty for p in pushes])
+            method.tell(pushes, cand_costs)
+            k = int(np.argmin(cand_costs))
+            if cand_costs[k] < best_cost:
+                best_push, best_action, best_cost = pushes[k], cand_actions[k], float(cand_costs[k])
+                predicted[i] = outcomes[k]
+        if identifier is not None:
+            if not method.searches:
+                predicted[i] = evaluator.predict(snapshot, best_action)
+            identifier.apply(np.zeros(2))
+            nominal_predicted[i] = evaluator.predict(snapshot, best_action)
+            identifier.apply()
         execute(best_action)
         achieved[i + 1] = exe.box_pose
-        forces[i], contacts[i], normals[i], costs[i] = pushes[best].f, pushes[best].contact, pushes[best].normal, cost
+        if identifier is not None:
+            identifier.record(snapshot, best_action, achieved[i + 1])
+        forces[i], costs[i] = best_push.f, best_cost if method.searches else np.nan
+        contacts[i], normals[i] = best_push.contact, best_push.normal
+        directions[i] = best_push.normal if best_push.direction is None else best_push.direction
         if on_step is not None:
             on_step(i)
 
@@ -205,23 +208,56 @@ def imitate(
     metrics.update(
         steps=steps,
         approach_steps=approach_steps,
-        candidate_evaluations=evaluations,
+        candidate_evaluations=evaluator.evaluations + (identifier.evaluations if identifier else 0),
         wall_time_s=time.perf_counter() - start,
         execution_dynamics=dynamics,
     )
+    if identifier is not None:
+        metrics["identification"] = _identification_report(identifier, dynamics, predicted, nominal_predicted,
+                                                            achieved[1:])
     return ImitationResult(
-        states=np.array(states),
-        actions=np.array(actions),
-        approach_steps=approach_steps,
-        achieved=achieved,
-        targets=np.asarray(target_poses, dtype=float),
-        forces=forces,
-        contacts=contacts,
-        normals=normals,
-        costs=costs,
-        execution_dynamics=dynamics,
-        metrics=metrics,
+        states=np.array(states), actions=np.array(actions), approach_steps=approach_steps,
+        achieved=achieved, targets=target_poses, forces=forces, contacts=contacts, normals=normals,
+        directions=directions, costs=costs, predicted=predicted, execution_dynamics=dynamics, metrics=metrics,
     )
+
+
+def _open_loop_error(evaluator: SerialEvaluator, snapshot, target_poses: np.ndarray, push_axis: int,
+                     scene: SceneConfig) -> Callable[[float], float]:
+    """``f ↦`` mean position error (m) of pushing the face centre with ``f`` for the whole run,
+    open loop, in the search env from ``snapshot`` (calibrates the constant-push baseline)."""
+
+    def error(f: float) -> float:
+        evaluator.search.restore(snapshot)
+        env = evaluator.env
+        errors = []
+        for target in target_poses[1:]:
+            centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
+            evaluator.search.step(push_action(env, Push(f, centre, normal), evaluator.geometry))
+            errors.append(np.linalg.norm(env.box_pose[:3] - target[:3]))
+        evaluator.evaluations += len(errors)
+        return float(np.mean(errors))
+
+    return error
+
+
+def _identification_report(identifier: OnlineIdentifier, dynamics: dict[str, Any], predicted: np.ndarray,
+                           nominal_predicted: np.ndarray, achieved: np.ndarray) -> dict[str, Any]:
+    """Estimated against true dynamics, and one-step prediction errors (mm) per half of the run."""
+    half = len(achieved) // 2
+    err = 1000 * np.linalg.norm(predicted[:, :2] - achieved[:, :2], axis=1)
+    nom = 1000 * np.linalg.norm(nominal_predicted[:, :2] - achieved[:, :2], axis=1)
+    true = dynamics["drawn"]
+    return {
+        "estimated": identifier.estimate(),
+        "true": {"box_mass": true["box_mass"], "contact_friction": true["contact_friction"],
+                 "friction_force_n": true["box_mass"] * true["contact_friction"] * 9.81},
+        "nominal": {"box_mass": identifier.nominal_mass, "contact_friction": identifier.nominal_friction},
+        "prediction_error_mm": {"first_half": float(err[:half].mean()), "second_half": float(err[half:].mean())},
+        "nominal_prediction_error_mm": {"first_half": float(nom[:half].mean()),
+                                        "second_half": float(nom[half:].mean())},
+        "history": [list(h) for h in identifier.history],
+    }
 
 
 def config_dict(method: Method, config: ImitationConfig) -> dict[str, Any]:
@@ -229,4 +265,4 @@ def config_dict(method: Method, config: ImitationConfig) -> dict[str, Any]:
     return {"method": asdict(method), "imitation": asdict(config)}
 
 
-__all__ = ["ImitationConfig", "ImitationResult", "imitate", "dominant_push_axis", "position_errors"]
+__all__ = ["ImitationConfig", "ImitationResult", "imitate", "dominant_push_axis"]

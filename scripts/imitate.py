@@ -24,14 +24,16 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
-METHODS = ("paper", "baseline")
+METHODS = ("paper", "cem", "cma", "baseline")
 
 
 def main() -> int:
     parser = ArgumentParser(prog="imitate.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demo", default=str(DEFAULT_DEMO), help="demo file (default: demos/default.hdf5)")
     parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
-    parser.add_argument("--samples", type=positive_int, default=None, help="candidates per step (paper: 30)")
+    parser.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (30)")
+    parser.add_argument("--horizon", type=positive_int, default=1, help="control steps each candidate is scored over (1)")
+    parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")
     parser.add_argument("--gap", default="default", help="sim-to-real gap: default (±30%%), strong (±50%%), none")
     parser.add_argument("--out", default=None, help="output folder (default: out/<demo>_<method>_s<seed>)")
@@ -47,7 +49,8 @@ def main() -> int:
     from robosuite_push.outputs.files import write_json
     from robosuite_push.outputs.plots import plot_trajectory
     from robosuite_push.outputs.result import result_demo
-    from robosuite_push.search.methods import ConstantPush, PaperSearch
+    from robosuite_push.search.identification import IdentificationConfig
+    from robosuite_push.search.methods import ConstantPush, make_method
 
     gap = GapConfig.named(args.gap)
     demo_path = Path(args.demo)
@@ -59,25 +62,21 @@ def main() -> int:
         raise InputError(f"{out}: folder {out.parent} does not exist")
     demo = read_demo(demo_path)
 
-    def make_method(name: str):
-        if name == "paper":
-            return PaperSearch(samples=args.samples) if args.samples else PaperSearch()
-        return ConstantPush()
-
-    config = ImitationConfig(seed=args.seed, gap=gap)
-    method = make_method(args.method)
+    config = ImitationConfig(seed=args.seed, gap=gap, horizon=args.horizon,
+                             identification=IdentificationConfig() if args.identify else None)
+    method = make_method(args.method, args.samples)
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=not args.no_progress)
     runs = {args.method: result}
     if args.baseline and args.method != "baseline":
-        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), config,
-                                   progress=not args.no_progress)
+        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(),
+                                   ImitationConfig(seed=args.seed, gap=gap), progress=not args.no_progress)
 
     from robosuite_push.env.factory import make_env
 
     model_file = make_env(demo.env_info).sim.model.get_xml()
     metrics = dict(result.metrics)
-    metrics.update(method=args.method, samples=getattr(method, "samples", 1), seed=args.seed, demo=str(demo_path),
-                   gap=args.gap)
+    metrics.update(method=args.method, samples=method.samples, seed=args.seed, demo=str(demo_path),
+                   gap=args.gap, horizon=args.horizon)
     if "baseline" in runs and args.method != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
@@ -95,6 +94,14 @@ def main() -> int:
         print(f"{name:<10} {m['mean_position_error_cm']:12.3f} {m['mean_quaternion_difference']:10.5f}"
               f" {m['mean_yaw_error_deg']:13.3f} {m['final_position_error_cm']:10.3f}"
               f" {m['candidate_evaluations']:7d} {m['wall_time_s']:8.1f}")
+    if "identification" in result.metrics:
+        ident = result.metrics["identification"]
+        est, true = ident["estimated"], ident["true"]
+        print(f"identified: mass {est['box_mass']:.3f} kg (true {true['box_mass']:.3f}), friction "
+              f"{est['contact_friction']:.3f} (true {true['contact_friction']:.3f}), friction force "
+              f"{est['friction_force_n']:.2f} N (true {true['friction_force_n']:.2f}); one-step prediction error, "
+              f"2nd half: {ident['prediction_error_mm']['second_half']:.2f} mm "
+              f"(nominal model {ident['nominal_prediction_error_mm']['second_half']:.2f} mm)")
     f = result.execution_dynamics["factors"]
     print(f"execution dynamics (seed {args.seed}): box mass x{f['box_mass']:.3f}, box friction "
           f"x{f['box_friction']:.3f}, table friction x{f['table_friction']:.3f}")

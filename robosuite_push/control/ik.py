@@ -8,11 +8,10 @@ Frames and units: world frame, metres, newtons. The pusher is the rod of
 :mod:`robosuite_push.env.pusher`, held vertical; the end-effector site is on its axis.
 
 Force: the OSC commands a task-space force ``F = Λ (kp · e − kd · v)``, with ``e`` the goal's
-offset from the end-effector, ``Λ = (J M⁻¹ Jᵀ)⁻¹`` the end-effector's operational-space inertia
-and ``kp`` the stiffness. Pressed against something that does not move (``v = 0``), the rod
-pushes with ``F`` at equilibrium. So a push of magnitude ``f`` along ``n`` places the goal
-``e = Λ⁻¹ f n / kp`` beyond the contact point. While the box slides at speed ``v`` the damping
-term takes ``Λ kd v`` of that; the search, which scores outcomes, absorbs it.
+offset from the end-effector, ``v`` its velocity, ``Λ = (J M⁻¹ Jᵀ)⁻¹`` the end-effector's
+operational-space inertia and ``kp``, ``kd`` the gains. So a push of magnitude ``f`` along
+``n`` places the goal ``e = (Λ⁻¹ f n + kd v) / kp`` beyond the contact point: pressed against
+something fixed, or sliding the box along, the rod pushes with ``f``.
 """
 
 from __future__ import annotations
@@ -45,7 +44,7 @@ class PushGeometry:
     box_size: tuple[float, float, float]
     table_z: float
     tip_clearance: float = 0.006
-    standoff: float = 0.01
+    standoff: float = 0.004
     safe_height: float = 0.06
     approach_speed: float = 0.2
 
@@ -63,12 +62,33 @@ class Push:
         f: force magnitude, newtons (≥ 0).
         contact: (3,) world point where the rod's surface meets the box face, metres
             (its z is ignored: the rod's height is fixed by :class:`PushGeometry`).
-        normal: (3,) unit push direction in the world frame, horizontal: the face's inward normal.
+        normal: (3,) the face's inward unit normal, world frame, horizontal.
+        direction: (3,) unit direction of the force, world frame, horizontal (default: ``normal``;
+            turned from it by less than the friction angle, the rod does not slip).
+        x: the search parameters this push came from, if any (for warm starts).
+        penalty: added to the push's cost (metres) when candidates are ranked; a search's
+            regulariser keeps indifferent parameters near their defaults.
     """
 
     f: float
     contact: np.ndarray
     normal: np.ndarray
+    direction: np.ndarray | None = None
+    x: np.ndarray | None = None
+    penalty: float = 0.0
+
+    @property
+    def force(self) -> np.ndarray:
+        """(3,) force vector, newtons, world frame."""
+        return self.f * (self.normal if self.direction is None else self.direction)
+
+    def moved_with(self, old_pose: np.ndarray, new_pose: np.ndarray) -> "Push":
+        """The same push relative to a box that moved from ``old_pose`` to ``new_pose`` (7,)."""
+        old = Rotation.from_quat(np.roll(old_pose[3:7], -1))
+        turn = Rotation.from_quat(np.roll(new_pose[3:7], -1)) * old.inv()
+        contact = new_pose[:3] + turn.apply(self.contact - old_pose[:3])
+        direction = None if self.direction is None else turn.apply(self.direction)
+        return Push(self.f, contact, turn.apply(self.normal), direction, self.x, self.penalty)
 
 
 def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -95,25 +115,30 @@ def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarr
 
 
 def press_offset(env, force: np.ndarray) -> np.ndarray:
-    """Goal offset ``e = Λ⁻¹ F / kp`` (metres, (3,)) that makes the OSC press with ``force``
-    ((3,) newtons, world frame) at equilibrium, for the env's current arm configuration."""
+    """Goal offset (3,) metres that makes the OSC push with ``force`` ((3,) newtons, world frame).
+
+    ``e = (Λ⁻¹ F + kd · v) / kp``: the controller's task force ``Λ (kp e − kd v)`` then equals
+    ``F`` at the arm's current configuration and end-effector velocity ``v`` — the damping the
+    controller would spend on the motion is added back, so a moving rod pushes with ``F`` too.
+    """
     controller = env.robots[0].composite_controller.part_controllers["right"]
     if controller.mass_matrix is None:
         controller.update(force=True)
     lambda_pos_inv = controller.J_pos @ np.linalg.solve(controller.mass_matrix, controller.J_pos.T)
-    return lambda_pos_inv @ force / np.asarray(controller.kp[:3])
+    kp, kd = np.asarray(controller.kp[:3]), np.asarray(controller.kd[:3])
+    return (lambda_pos_inv @ force + kd * np.asarray(controller.ref_pos_vel)) / kp
 
 
 def push_action(env, push: Push, geometry: PushGeometry) -> np.ndarray:
     """IK(f, n): the OSC action (6,) ``[goal_pos (m, world), goal_rotvec (rad)]`` of a push.
 
     The rod's axis goes to ``ROD_RADIUS`` behind the contact point along ``normal`` (so its
-    surface touches the face there), at the pushing height, and on by the press offset of
-    ``f · normal``.
+    surface touches the face there), at the pushing height, and on by the press offset of the
+    push's force vector.
     """
     site = push.contact - ROD_RADIUS * push.normal
     site = np.array([site[0], site[1], geometry.site_z])
-    goal = site + press_offset(env, push.f * push.normal)
+    goal = site + press_offset(env, push.force)
     return np.concatenate([goal, DOWN_ROTVEC])
 
 

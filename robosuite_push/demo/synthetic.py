@@ -494,17 +494,86 @@ def frame_times(config: SyntheticConfig) -> np.ndarray:
     return np.arange(config.n_frames) / float(config.camera.fps)
 
 
-def render_frames(env, qpos_frames: np.ndarray, camera: CameraSetup) -> Iterator[np.ndarray]:
+def render_frames(
+    env,
+    qpos_frames: np.ndarray,
+    camera: CameraSetup,
+    visibility: list[tuple[int, float]] | None = None,
+    every: int = 1,
+) -> Iterator[np.ndarray]:
     """Render each row of ``qpos_frames`` (F, nq) from ``camera``: (H, W, 3) RGB uint8, upright.
 
-    Only positions are set (velocities zeroed): rendering needs ``sim.forward()`` only.
+    Only positions are set (velocities zeroed): rendering needs ``sim.forward()`` only. If
+    ``visibility`` is a list, ``(frame index, tag_visible_fraction)`` is appended to it for every
+    ``every``-th frame and the last one (each costs one more, segmentation, render).
     """
     sim = env.sim
-    for q in qpos_frames:
+    if visibility is not None:
+        scene = env.scene
+        tag = scene.tags[0]
+        tag_geom = sim.model.geom_name2id(f"{env.box.name}_tag{tag.tag_id}_vis")
+        cam_id = sim.model.camera_name2id(camera.name)
+        t_world_cam = camera_to_world_opencv(sim.model.cam_pos[cam_id], sim.model.cam_quat[cam_id])
+        k = camera_intrinsics(camera, tag.size, tag.tag_id).matrix
+    last = len(qpos_frames) - 1
+    for j, q in enumerate(qpos_frames):
         sim.data.qpos[:] = q
         sim.data.qvel[:] = 0.0
         sim.forward()
+        if visibility is not None and (j % every == 0 or j == last):
+            seg = sim.render(width=camera.width, height=camera.height, camera_name=camera.name, segmentation=True)[::-1]
+            corners = tag_corners_world(np.array(sim.data.qpos[env.box_qpos_adr : env.box_qpos_adr + 7]), scene)
+            visibility.append((j, tag_visible_fraction(seg, tag_geom, project_points(corners, t_world_cam, k))))
         yield sim.render(width=camera.width, height=camera.height, camera_name=camera.name)[::-1]
+
+
+def tag_corners_world(box_pose: np.ndarray, scene: SceneConfig, shrink: float = 0.9) -> np.ndarray:
+    """(4, 3) world corners of the first tag's printed square (black square and white quiet zone,
+    the tag texture's full extent) on ``box_pose`` (7,), scaled about its centre by ``shrink``
+    (so that pixels on its rim, where the segmentation is ambiguous, are left out), metres."""
+    from robosuite_push.env.assets import TAG_MARGIN_RATIO
+    from robosuite_push.env.push_box import tag_pose_in_box
+
+    tag = scene.tags[0]
+    pos, rot = tag_pose_in_box(tag, np.asarray(scene.box_size, dtype=float))
+    h = 0.5 * tag.size * TAG_MARGIN_RATIO * shrink
+    local = pos + np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]]) @ rot.T
+    box = Rotation.from_quat(np.roll(box_pose[3:7], -1))
+    return box.apply(local) + box_pose[:3]
+
+
+def project_points(points_world: np.ndarray, t_world_cam: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """(N, 2) pixel coordinates (OpenCV convention) of world points (N, 3), for a camera whose
+    OpenCV frame has pose ``t_world_cam`` (4, 4) and intrinsics ``k`` (3, 3)."""
+    r, t = t_world_cam[:3, :3], t_world_cam[:3, 3]
+    pc = (np.asarray(points_world, dtype=float) - t) @ r
+    uv = pc @ np.asarray(k).T
+    return uv[:, :2] / uv[:, 2:3]
+
+
+def tag_visible_fraction(segmentation: np.ndarray, tag_geom: int, corners_px: np.ndarray) -> float:
+    """Fraction of the pixels inside the tag's projected outline (``corners_px`` (4, 2)) that show
+    the tag's geom, from an upright segmentation image (H, W, 2) ``[objtype, objid]``.
+
+    1.0: nothing hides the tag; 0.0: it is covered, or entirely outside the image.
+    """
+    h, w = segmentation.shape[:2]
+    mask = np.zeros((h, w), dtype=np.uint8)
+    cv2.fillConvexPoly(mask, np.round(corners_px * 16).astype(np.int32), 1, lineType=cv2.LINE_8, shift=4)
+    inside = int(mask.sum())
+    # Pixels of the outline that fall outside the image count as hidden.
+    area = 0.5 * abs(float(np.cross(corners_px[2] - corners_px[0], corners_px[3] - corners_px[1])))
+    if inside == 0 or area <= 0:
+        return 0.0
+    is_tag = (segmentation[..., 0] == int(mujoco_geom_type())) & (segmentation[..., 1] == tag_geom)
+    return float(np.count_nonzero(is_tag & mask.astype(bool))) / max(area, inside)
+
+
+def mujoco_geom_type() -> int:
+    """MuJoCo's object type of geoms (``mjOBJ_GEOM``), as the segmentation reports it."""
+    import mujoco
+
+    return int(mujoco.mjtObj.mjOBJ_GEOM)
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float, size: tuple[int, int]) -> int:
@@ -563,7 +632,16 @@ def output_paths(demo_path: str | Path) -> dict[str, Path]:
     }
 
 
-def make_synthetic_demo(demo_path: str | Path, config: SyntheticConfig = SyntheticConfig(), overwrite: bool = False) -> SyntheticResult:
+#: Smallest visible fraction of the tag (:func:`tag_visible_fraction`) a synthetic video accepts.
+MIN_TAG_VISIBLE = 0.99
+
+
+def make_synthetic_demo(
+    demo_path: str | Path,
+    config: SyntheticConfig = SyntheticConfig(),
+    overwrite: bool = False,
+    visibility_every: int = 5,
+) -> SyntheticResult:
     """Render the synthetic push and turn it into a demo with its ground truth.
 
     Writes ``demo_path`` (hdf5), the video and the camera file beside it (:func:`output_paths`).
@@ -572,10 +650,16 @@ def make_synthetic_demo(demo_path: str | Path, config: SyntheticConfig = Synthet
     and ``truth/times`` (F,), and the attribute ``synthetic`` (hidden dynamics, push, camera, seed,
     extraction errors).
 
+    Every ``visibility_every``-th frame (and the last) is checked by a segmentation render: nothing
+    may hide the tag (:data:`MIN_TAG_VISIBLE`).
+
     Raises:
-        InputError: an output exists and not ``overwrite``; the folder is missing; the path cannot
-            be placed on the robot's table.
+        InputError: an output exists and not ``overwrite``; the folder is missing; the tag is
+            hidden or leaves the image in a checked frame; the path cannot be placed on the robot's
+            table.
     """
+    from robosuite_push.outputs.files import atomic_path
+
     from robosuite_push.demo.make import demo_from_video
     from robosuite_push.vision import TagTrack, interpolate_gaps, relative_box_motion, tag_to_box_transform
 
@@ -603,16 +687,26 @@ def make_synthetic_demo(demo_path: str | Path, config: SyntheticConfig = Synthet
     lap("simulate")
 
     times = frame_times(config)
-    qpos_frames = interpolate_qpos(recording.times, recording.qpos, times, [env.box_qpos_adr])
+    qpos_frames = interpolate_qpos(recording.times, recording.qpos, times, [env.box_qpos_adr + 3])
     truth = qpos_frames[:, env.box_qpos_adr : env.box_qpos_adr + 7].copy()
     cam = config.camera
-    n = write_video(paths["video"], render_frames(env, qpos_frames, cam), cam.fps, (cam.width, cam.height))
+    visibility: list[tuple[int, float]] = []
+    with atomic_path(paths["video"]) as tmp:
+        frames = render_frames(env, qpos_frames, cam, visibility, every=visibility_every)
+        n = write_video(tmp, frames, cam.fps, (cam.width, cam.height))
+        worst = min(visibility, key=lambda v: v[1])
+        if worst[1] < MIN_TAG_VISIBLE:
+            raise InputError(
+                f"{paths['video']}: the tag is hidden or out of view in frame {worst[0]} "
+                f"({100 * worst[1]:.1f}% visible); move the camera"
+            )
     env.close()
     lap("render")
 
     tag = config.hidden_scene.tags[0]
     intrinsics = camera_intrinsics(cam, tag.size, tag.tag_id)
-    paths["camera"].write_text(json.dumps(intrinsics.to_dict(), indent=2) + "\n")
+    with atomic_path(paths["camera"]) as tmp:
+        tmp.write_text(json.dumps(intrinsics.to_dict(), indent=2) + "\n")
     demo = demo_from_video(paths["video"], paths["camera"], config.nominal_scene, config.placement)
     lap("video_to_demo")
 
@@ -662,6 +756,8 @@ def make_synthetic_demo(demo_path: str | Path, config: SyntheticConfig = Synthet
             "T_world_camera_opencv": camera_to_world_opencv(position, quat).tolist(),
         },
         "frames_rendered": n,
+        "tag_visible_fraction_min": worst[1],
+        "tag_visibility_checked_frames": len(visibility),
         "extraction_error_frames": frame_errors,
         "extraction_error_targets": target_errors,
     }

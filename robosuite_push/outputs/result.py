@@ -52,6 +52,8 @@ def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, An
             "push/f": result.forces,
             "push/contact": result.contacts,
             "push/normal": result.normals,
+            "push/direction": result.directions,
+            "predicted/poses": result.predicted,
             "push/cost": result.costs,
             "achieved/poses": result.achieved,
             "errors/position_m": np.linalg.norm(result.achieved[:, :3] - result.targets[:, :3], axis=1),

@@ -1,18 +1,25 @@
-"""Search methods: each proposes candidate pushes for one control step.
+"""Search methods: each chooses the push of one control step by ask/tell, like ``cma``.
 
-A method sees a :class:`StepContext` (where the box is, where it should be next, the last
-error) and returns candidate :class:`~robosuite_push.control.ik.Push` es; the imitation loop
-scores each in the search env with the report's objective (eq. 3) and executes the best.
+Per step the imitation loop calls :meth:`Method.begin` with a :class:`StepContext`, then
+alternates :meth:`Method.ask` (a batch of candidate pushes) and :meth:`Method.tell` (their
+costs, eq. 3 in the search env) until ``ask`` returns nothing; the best candidate seen is
+executed. Methods:
 
-- :class:`PaperSearch`: the report's adaptive random search (eq. 4–6) in physical units.
-- :class:`ConstantPush`: the report's baseline, the same push every step (no search).
+- :class:`PaperSearch` — the report's adaptive random search (eq. 4–6) in physical units;
+- :class:`CEMSearch` — the cross-entropy method over the :class:`PushParameterization`;
+- :class:`CMASearch` — CMA-ES through the ``cma`` package, over the same parameters;
+- :class:`ConstantPush` — the report's baseline: the same push every step, no search.
+
+CEM and CMA-ES search a small, well-scaled vector ``x ∈ [-1, 1]³`` (force, contact point
+along the face, push angle) and warm-start from the previous step's solution.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Callable, Protocol
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, Protocol
 
+import cma
 import numpy as np
 from scipy.optimize import minimize_scalar
 
@@ -31,7 +38,8 @@ class StepContext:
         error: ‖p_i − p_i*‖, the current position error, metres (the report's ``e_{i-1}``).
         face_centre: (3,) centre of the pushed face, world frame, metres.
         normal: (3,) inward unit normal of the pushed face (horizontal).
-        tangent: (3,) unit vector along the face (horizontal).
+        tangent: (3,) unit vector along the face (horizontal), normal turned +90° about z.
+        face_half_width: half the face's horizontal width, metres.
     """
 
     step: int
@@ -42,16 +50,58 @@ class StepContext:
     face_centre: np.ndarray
     normal: np.ndarray
     tangent: np.ndarray
+    face_half_width: float
 
 
 class Method(Protocol):
-    """A search method: ``propose`` candidates; the loop scores them and calls ``tell``."""
+    """A search method. ``samples`` is its budget of candidate evaluations per step."""
 
     name: str
+    samples: int
+    searches: bool  # False: the one candidate is executed without being simulated
 
-    def propose(self, ctx: StepContext, rng: np.random.Generator) -> list[Push]: ...
+    def begin(self, ctx: StepContext, rng: np.random.Generator) -> None: ...
 
-    def tell(self, ctx: StepContext, pushes: list[Push], costs: np.ndarray) -> None: ...
+    def ask(self) -> list[Push]: ...
+
+    def tell(self, pushes: list[Push], costs: np.ndarray) -> None: ...
+
+
+@dataclass(frozen=True)
+class PushParameterization:
+    """``x ∈ [-1, 1]³`` ↔ a push on the current face, so that every search sees unit scales.
+
+    ``x[0]``: force, ``f = f_min + (x0 + 1)/2 · (f_max − f_min)`` newtons;
+    ``x[1]``: contact point along the face, ``x1 · (half_width − margin)`` metres from its centre;
+    ``x[2]``: push direction, turned ``x2 · max_angle`` radians from the face normal about z.
+
+    Attributes:
+        f_min, f_max: force range, newtons.
+        margin: distance kept from the face's edges, metres.
+        max_angle: largest angle between push direction and face normal, radians (inside the
+            rod–box friction cone, so the rod does not slip).
+        regularization: cost (metres) of ``x1 = ±1`` or ``x2 = ±1``, quadratic in between: when
+            the outcome does not tell (the rod not yet touching), the push stays central.
+    """
+
+    f_min: float = 0.0
+    f_max: float = 30.0
+    margin: float = 0.015
+    max_angle: float = 0.15
+    regularization: float = 0.002
+    dim: ClassVar[int] = 3
+
+    #: Where a search starts before its first step: no force, face centre, along the normal.
+    start: ClassVar[tuple[float, float, float]] = (-1.0, 0.0, 0.0)
+
+    def to_push(self, x: np.ndarray, ctx: StepContext) -> Push:
+        x = np.clip(x, -1.0, 1.0)
+        f = self.f_min + 0.5 * (x[0] + 1.0) * (self.f_max - self.f_min)
+        contact = ctx.face_centre + x[1] * max(ctx.face_half_width - self.margin, 0.0) * ctx.tangent
+        angle = x[2] * self.max_angle
+        direction = np.cos(angle) * ctx.normal + np.sin(angle) * ctx.tangent
+        penalty = self.regularization * float(x[1] ** 2 + x[2] ** 2)
+        return Push(float(f), contact, ctx.normal, direction, x=np.array(x), penalty=penalty)
 
 
 @dataclass
@@ -64,7 +114,7 @@ class PaperSearch:
     ``e`` the current position error; ``I = −1`` if the box is ahead of its target along the
     push direction, else ``+1`` (eq. 5, with the report's x axis generalised to the push
     direction ``n``). The report's cube loses its vertical side: the rod's height is fixed by
-    the table.
+    the table. All ``samples`` candidates come in one batch.
 
     Attributes:
         samples: candidates per step (the report's ``N``).
@@ -79,8 +129,16 @@ class PaperSearch:
     half_width: float = 0.01
     w_p: float = 1.0
     name: str = "paper"
+    searches: ClassVar[bool] = True
 
-    def propose(self, ctx: StepContext, rng: np.random.Generator) -> list[Push]:
+    def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
+        self._ctx, self._rng, self._asked = ctx, rng, False
+
+    def ask(self) -> list[Push]:
+        if self._asked:
+            return []
+        self._asked = True
+        ctx, rng = self._ctx, self._rng
         ahead = float((ctx.box_pose[:3] - ctx.target_now[:3]) @ ctx.normal) >= 0.0
         indicator = -1.0 if ahead else 1.0
         centre = ctx.face_centre + indicator * self.w_p * ctx.error * ctx.normal
@@ -89,8 +147,120 @@ class PaperSearch:
         contacts = centre + offsets[:, :1] * ctx.normal + offsets[:, 1:] * ctx.tangent
         return [Push(float(f), c, ctx.normal) for f, c in zip(forces, contacts)]
 
-    def tell(self, ctx: StepContext, pushes: list[Push], costs: np.ndarray) -> None:
+    def tell(self, pushes: list[Push], costs: np.ndarray) -> None:
         """Random search keeps no state between steps."""
+
+
+@dataclass
+class CEMSearch:
+    """Cross-entropy method over :class:`PushParameterization`, warm-started each step.
+
+    Each iteration samples ``popsize`` vectors from a diagonal Gaussian, keeps the
+    ``elite`` best and refits mean and standard deviation to them (smoothed by ``alpha``).
+
+    Attributes:
+        samples: evaluations per step (``samples // popsize`` iterations).
+        popsize: candidates per iteration.
+        elite: fraction of each population kept.
+        sigma0: initial standard deviation, in units of the unit box.
+        alpha: weight of the new estimate in the smoothed update.
+    """
+
+    samples: int = 30
+    popsize: int = 10
+    elite: float = 0.3
+    sigma0: float = 0.5
+    alpha: float = 0.8
+    params: PushParameterization = field(default_factory=PushParameterization)
+    name: str = "cem"
+    searches: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        self._x_prev = np.array(self.params.start)
+
+    def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
+        self._ctx, self._rng = ctx, rng
+        self._mean, self._std = self._x_prev.copy(), np.full(self.params.dim, self.sigma0)
+        self._left = self.samples
+        self._best_x, self._best_cost = self._x_prev.copy(), np.inf
+
+    def ask(self) -> list[Push]:
+        n = min(self.popsize, self._left)
+        if n <= 0:
+            self._x_prev = self._best_x
+            return []
+        self._left -= n
+        xs = np.clip(self._mean + self._std * self._rng.standard_normal((n, self.params.dim)), -1.0, 1.0)
+        if self._left + n == self.samples:
+            xs[0] = self._mean  # the warm start itself is always tried
+        return [self.params.to_push(x, self._ctx) for x in xs]
+
+    def tell(self, pushes: list[Push], costs: np.ndarray) -> None:
+        xs = np.array([p.x for p in pushes])
+        order = np.argsort(costs)
+        if costs[order[0]] < self._best_cost:
+            self._best_cost, self._best_x = float(costs[order[0]]), xs[order[0]].copy()
+        elite = xs[order[: max(2, int(round(self.elite * len(xs))))]]
+        self._mean = self.alpha * elite.mean(0) + (1 - self.alpha) * self._mean
+        self._std = self.alpha * elite.std(0) + (1 - self.alpha) * self._std + 1e-3
+        if self._left <= 0:
+            self._x_prev = self._best_x
+
+
+@dataclass
+class CMASearch:
+    """CMA-ES (``cma.CMAEvolutionStrategy``) over :class:`PushParameterization`, bounded to the
+    unit box, restarted each step from the previous step's best with step size ``sigma0``.
+
+    Attributes:
+        samples: evaluations per step.
+        popsize: candidates per generation.
+        sigma0: initial step size, in units of the unit box.
+    """
+
+    samples: int = 30
+    popsize: int = 8
+    sigma0: float = 0.5
+    params: PushParameterization = field(default_factory=PushParameterization)
+    name: str = "cma"
+    searches: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        self._x_prev = np.array(self.params.start)
+
+    def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
+        self._ctx = ctx
+        self._left = self.samples
+        self._es = cma.CMAEvolutionStrategy(
+            self._x_prev, self.sigma0,
+            {"popsize": self.popsize, "bounds": [-1.0, 1.0], "verbose": -9,
+             "seed": int(rng.integers(1, 2**31 - 1)), "CMA_stds": None},
+        )
+        self._best_x, self._best_cost, self._first = self._x_prev.copy(), np.inf, True
+
+    def ask(self) -> list[Push]:
+        n = min(self.popsize, self._left)
+        if n <= 0:
+            self._x_prev = self._best_x
+            return []
+        xs = np.array(self._es.ask(self.popsize))
+        if self._first:
+            xs[0], self._first = self._x_prev, False
+        self._pending = xs
+        self._left -= n
+        return [self.params.to_push(x, self._ctx) for x in xs[:n]]
+
+    def tell(self, pushes: list[Push], costs: np.ndarray) -> None:
+        xs = self._pending
+        full = np.full(len(xs), np.max(costs) if len(costs) else 0.0)
+        full[: len(costs)] = costs
+        i = int(np.argmin(costs))
+        if costs[i] < self._best_cost:
+            self._best_cost, self._best_x = float(costs[i]), xs[i].copy()
+        if len(costs) == len(xs):
+            self._es.tell(list(xs), list(full))
+        if self._left <= 0:
+            self._x_prev = self._best_x
 
 
 @dataclass
@@ -108,21 +278,34 @@ class ConstantPush:
     f_range: tuple[float, float] = (0.0, 20.0)
     samples: int = 1
     name: str = "baseline"
+    searches: ClassVar[bool] = False
 
     def calibrate(self, open_loop_error: Callable[[float], float], iterations: int = 12) -> float:
-        """Set ``f`` by golden-section search of ``open_loop_error(f)`` (metres) over ``f_range``."""
-        if self.f is not None:
-            return self.f
-        result = minimize_scalar(open_loop_error, bounds=self.f_range, method="bounded",
-                                 options={"maxiter": iterations, "xatol": 0.05})
-        self.f = float(result.x)
+        """Set ``f`` by bounded scalar minimisation of ``open_loop_error(f)`` (metres)."""
+        if self.f is None:
+            result = minimize_scalar(open_loop_error, bounds=self.f_range, method="bounded",
+                                     options={"maxiter": iterations, "xatol": 0.05})
+            self.f = float(result.x)
         return self.f
 
-    def propose(self, ctx: StepContext, rng: np.random.Generator) -> list[Push]:
-        return [Push(self.f, ctx.face_centre, ctx.normal)]
+    def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
+        self._ctx, self._asked = ctx, False
 
-    def tell(self, ctx: StepContext, pushes: list[Push], costs: np.ndarray) -> None:
+    def ask(self) -> list[Push]:
+        if self._asked:
+            return []
+        self._asked = True
+        return [Push(float(self.f if self.f is not None else 0.5 * sum(self.f_range)), self._ctx.face_centre,
+                     self._ctx.normal)]
+
+    def tell(self, pushes: list[Push], costs: np.ndarray) -> None:
         """Nothing to learn."""
 
 
-METHODS = {"paper": PaperSearch, "baseline": ConstantPush}
+METHODS = {"paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
+
+
+def make_method(name: str, samples: int | None = None) -> Method:
+    """A method by its ``--method`` name, with ``samples`` evaluations per step if given."""
+    cls = METHODS[name]
+    return cls(samples=samples) if samples and cls is not ConstantPush else cls()

@@ -1,0 +1,784 @@
+"""A fast search path that is robosuite's OSC_POSE control step, without robosuite's Python.
+
+robosuite's ``env.step`` at 20 Hz costs ≈ 6.5 ms, of which MuJoCo is ≈ 1 ms: at each of the 25
+physics substeps its Python controller re-reads the arm's state, inverts the mass matrix, builds
+the operational-space matrices and writes the torques (DESIGN.md, last section). A candidate
+evaluation needs only the *physics* of that step. :class:`FastStepper` performs it on the env's
+raw ``mujoco.MjModel`` / ``MjData`` with the same controller, the same order of operations and the
+same MuJoCo calls, the whole control step compiled with numba.
+
+What robosuite 1.5.2 does in ``env.step(action)`` with ``lite_physics=True`` — the reading this
+module follows (``environments/base.py``, ``environments/robot_env.py``,
+``robots/fixed_base_robot.py``, ``controllers/parts/controller.py``,
+``controllers/parts/arm/osc.py``, ``utils/control_utils.py``):
+
+* ``int(control_timestep / model_timestep)`` = 25 substeps, each ``mj_step1`` → controller →
+  ``mj_step2``; *not* ``mj_forward`` + ``mj_step``. ``mj_step1`` computes the kinematics, ``qM``
+  and ``qfrc_bias`` of the current state, which the controller reads; ``controller.update()``
+  calls no ``sim.forward()`` under lite physics. (After ``mj_step2`` MjData's derived quantities
+  describe the state *before* the integration.)
+* First substep only: ``set_goal(action)`` — absolute input in the world frame: ``goal_pos =
+  action[:3]``, ``goal_ori = scipy Rotation.from_rotvec(action[3:6]).as_matrix()``; no input
+  clipping or scaling, no interpolator. Its ``update()`` call refreshes a state that the substep's
+  ``run_controller`` then reuses (``new_update`` is False), the same numbers either way.
+* State update: site position / rotation from ``site_xpos`` / ``site_xmat``; site velocities
+  ``jacp @ qvel`` and ``jacr @ qvel`` over *all* nv dofs (``mj_jacSite``); the arm's Jacobian
+  columns, ``mj_fullM`` block, ``qpos`` and ``qvel``.
+* Torque: ``F = kp (goal_pos − p) + kd (−v)``, ``T = kp·orientation_error(goal_ori, R) + kd (−ω)``
+  (robosuite subtracts the base site's velocity, exactly zero for a fixed base; checked at
+  build); ``Λ = pinv(J M⁻¹ Jᵀ)`` and its position / orientation blocks ``pinv(J_p M⁻¹ J_pᵀ)``,
+  ``pinv(J_o M⁻¹ J_oᵀ)``; uncoupled wrench ``[Λ_p F, Λ_o T]`` (or ``Λ [F, T]``);
+  ``τ = Jᵀ w + qfrc_bias[arm] + Nᵀ M (10 (q₀ − q) − 2√10 q̇)``, ``N = I − M⁻¹ Jᵀ Λ J``, ``q₀``
+  the controller's ``initial_joint``; then ``ctrl[arm] = clip(τ, actuator_ctrlrange)``.
+* The gripper (the passive rod) has no actuator and no DoF: its part controller writes nothing.
+  Observables, reward and the robots' history buffers read the state and change no physics.
+
+Linear algebra: the SPD matrices ``M`` and ``J M⁻¹ Jᵀ`` (and its blocks) are inverted by
+Cholesky in plain loops. That *is* robosuite's ``pinv`` unless a singular value falls below
+``1e-15·σ_max``; whenever a Cholesky pivot is below ``pivot_fallback`` (default
+:data:`PIVOT_FALLBACK`) of the matrix's largest diagonal entry — near a singularity — that
+matrix goes to LAPACK's ``pinv`` / ``inv`` instead (robosuite's own calls, via numba). Results
+differ from robosuite's by rounding only. Measured alternatives (``measure``, 2-core machine):
+robosuite's own numba-jitted ``opspace_matrices`` costs ≈ 17–27 µs a substep (3 LAPACK pinv + inv),
+the Cholesky loops ≈ 1 µs; a Python loop of MuJoCo-binding calls costs ≈ 5 µs a substep more than
+the compiled loop.
+
+Loop: ``loop="numba"`` (default) runs the H control steps — ``mj_step1``, ``mj_jacSite``,
+``mj_fullM``, controller, ``mj_step2`` — in one compiled function calling MuJoCo's C library on the
+raw ``mjModel*`` / ``mjData*``; ``loop="python"`` calls the same MuJoCo functions through the Python
+bindings, only the controller compiled (a fallback; same numbers).
+
+Contract of use (how the search uses it): restore a snapshot (:meth:`FastStepper.restore`, a lean
+physics-only restore, or :func:`~robosuite_push.env.cloning.restore_snapshot`), step with
+:meth:`FastStepper.step` / :meth:`FastStepper.rollout`, read :meth:`FastStepper.box_pose`. The
+MuJoCo state afterwards is the one robosuite's ``env.step`` would leave (to rounding). The env's
+*bookkeeping* is not advanced — ``env.timestep``, ``cur_time``, observables and their cache, the
+robots' history buffers — and the arm controller's cached state (goal, Jacobians, mass matrix,
+...) only by :meth:`FastStepper.sync_controller` (``sync=True``), which code reading it between
+steps needs (``control.ik.press_offset``). So a search env stepped this way is restored from a
+snapshot before each candidate, and the execution env always steps with robosuite's ``env.step``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+import statistics
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import mujoco
+import numba
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+from scipy.spatial.transform import Rotation
+
+from robosuite_push.env.cloning import PHYSICS_STATE, Snapshot, restore_snapshot, take_snapshot
+
+#: Nullspace gains of robosuite's OSC: ``nullspace_torques``' default ``joint_kp = 10`` and its
+#: critically damped ``joint_kv = 2·√10``.
+NULLSPACE_KP = 10.0
+
+#: A Cholesky pivot ``L_ii²`` below this fraction of the matrix's largest diagonal entry sends the
+#: inversion to LAPACK (robosuite's ``pinv`` / ``inv``): near a singularity pinv's cut-off matters.
+PIVOT_FALLBACK = 1e-10
+
+
+# ---------------------------------------------------------------------------------------------
+# MuJoCo's C functions, callable from numba. Their addresses in libmujoco (the library the Python
+# bindings load) are passed in as integers and called through these intrinsics: numba cannot
+# cache a function that uses ctypes globals, and calls through ctypes objects passed as
+# first-class function arguments cost ≈ 2.5 µs each.
+
+
+def _load_libmujoco() -> ctypes.CDLL:
+    version = tuple(int(v) for v in mujoco.__version__.split(".")[:2])
+    if version >= (3, 10):  # mj_fullM's signature changed (DESIGN.md)
+        raise RuntimeError(f"fast_step needs MuJoCo < 3.10, found {mujoco.__version__}")
+    paths = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
+    if not paths:
+        raise RuntimeError("libmujoco.so not found next to the mujoco package")
+    return ctypes.CDLL(paths[0])
+
+
+_LIB = _load_libmujoco()
+
+#: Addresses of mj_step1, mj_step2, mj_jacSite, mj_fullM (MuJoCo 3.3 signatures, mujoco.h).
+_MJ_FUNCS = np.array(
+    [ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value for name in ("mj_step1", "mj_step2", "mj_jacSite", "mj_fullM")],
+    dtype=np.intp,
+)
+
+
+def _c_caller(n_ptr: int, trailing_int: bool):
+    """An intrinsic ``call(fn, *args)``: ``void fn(void*, ... [, int])``, all arguments intp."""
+    n_args = n_ptr + int(trailing_int)
+
+    def typer(typingctx, *args):
+        def codegen(context, builder, signature, llargs):
+            vp, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+            fnty = ir.FunctionType(ir.VoidType(), [vp] * n_ptr + [i32] * int(trailing_int))
+            fn = builder.inttoptr(llargs[0], fnty.as_pointer())
+            call_args = [builder.inttoptr(x, vp) for x in llargs[1 : 1 + n_ptr]]
+            if trailing_int:
+                call_args.append(builder.trunc(llargs[-1], i32))
+            builder.call(fn, call_args)
+            return context.get_dummy_value()
+
+        return types.void(*([types.intp] * (1 + n_args))), codegen
+
+    return typer
+
+
+@intrinsic
+def _call_pp(typingctx, fn, a, b):
+    """``fn(a, b)`` for ``void fn(void*, void*)`` (mj_step1, mj_step2)."""
+    return _c_caller(2, False)(typingctx, fn, a, b)
+
+
+@intrinsic
+def _call_ppp(typingctx, fn, a, b, c):
+    """``fn(a, b, c)`` for ``void fn(void*, void*, void*)`` (mj_fullM)."""
+    return _c_caller(3, False)(typingctx, fn, a, b, c)
+
+
+@intrinsic
+def _call_ppppi(typingctx, fn, a, b, c, d, i):
+    """``fn(a, b, c, d, i)`` for ``void fn(void*, void*, void*, void*, int)`` (mj_jacSite)."""
+    return _c_caller(4, True)(typingctx, fn, a, b, c, d, i)
+
+
+# ---------------------------------------------------------------------------------------------
+# The controller, compiled.
+
+# Workspace layout: ws (_WS_N, k, k), k = max(n, 10). ws[_VEC] rows: q, q̇, p, v, ω, [F T],
+# orientation error, wrench, nullspace error, M·error. The rest are matrices.
+_VEC, _M, _J, _R, _MINV, _A, _LF, _LP, _LO, _N, _LI, _LSUB, _WORK, _JBAR = range(14)
+_WS_N = 14
+
+
+def _workspace(n: int) -> np.ndarray:
+    """(14, k, k) zeros, k = max(n, 10): the scratch of :func:`_osc_torques`."""
+    k = max(n, 10)
+    return np.zeros((_WS_N, k, k))
+
+
+@numba.njit(cache=True, nogil=True)
+def _chol_inverse(a, out, work, rel_tol) -> bool:
+    """Inverse of the SPD matrix ``a`` (k, k) into ``out`` by Cholesky; ``work`` (k, k) scratch.
+
+    Returns False (``out`` undefined) if a pivot ``L_jj²`` is not above ``rel_tol · max diag(a)``.
+    """
+    k = a.shape[0]
+    scale = 0.0
+    for i in range(k):
+        if a[i, i] > scale:
+            scale = a[i, i]
+    tol = rel_tol * scale
+    L = work
+    for j in range(k):
+        s = a[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > tol:  # also catches NaN
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, k):
+            s = a[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+    # X = L⁻¹ (lower triangular) into out, column by column
+    for c in range(k):
+        for i in range(c):
+            out[i, c] = 0.0
+        for i in range(c, k):
+            s = 1.0 if i == c else 0.0
+            for p in range(c, i):
+                s -= L[i, p] * out[p, c]
+            out[i, c] = s / L[i, i]
+    # a⁻¹ = Xᵀ X, symmetric
+    for i in range(k):
+        for j in range(k):
+            work[i, j] = out[i, j]
+    for i in range(k):
+        for j in range(i, k):
+            s = 0.0
+            for p in range(j, k):
+                s += work[p, i] * work[p, j]
+            out[i, j] = s
+            out[j, i] = s
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _spd_inverse(a, out, work, rel_tol, use_pinv) -> None:
+    """``a⁻¹`` by Cholesky, or LAPACK's ``pinv`` (``use_pinv``) / ``inv`` near singularity."""
+    if not _chol_inverse(a, out, work, rel_tol):
+        if use_pinv:
+            out[:, :] = np.linalg.pinv(np.ascontiguousarray(a))
+        else:
+            out[:, :] = np.linalg.inv(np.ascontiguousarray(a))
+
+
+@numba.njit(cache=True, nogil=True)
+def _osc_torques(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr,
+                 goal_pos, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, tau) -> None:
+    """robosuite's OSC torques (before clipping) into ``tau`` (n,), from MuJoCo's data after
+    ``mj_step1``, ``mj_jacSite`` (``jacp``, ``jacr`` (3, nv)) and ``mj_fullM`` (``mfull`` (nv, nv)).
+
+    ``goal_pos`` (3,) m, ``goal_ori`` (3, 3), ``kp`` / ``kd`` (6,), ``q0`` (n,) rad. On return ``ws``
+    holds this substep's arm state (read by :meth:`FastStepper.sync_controller`).
+    """
+    n = dofs.shape[0]
+    nv = qvel.shape[0]
+    vec, M, J, R = ws[_VEC], ws[_M], ws[_J], ws[_R]
+    q, qd, p, v, w, F, oe, wr, e, g = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7], vec[8], vec[9]
+    # state (Controller.update / update_reference_data)
+    for i in range(3):
+        p[i] = site_xpos[sid, i]
+        for j in range(3):
+            R[i, j] = site_xmat[sid, 3 * i + j]
+        sv = 0.0
+        sw = 0.0
+        for j in range(nv):
+            sv += jacp[i, j] * qvel[j]
+            sw += jacr[i, j] * qvel[j]
+        v[i] = sv
+        w[i] = sw
+    for a in range(n):
+        q[a] = qpos[qadr[a]]
+        qd[a] = qvel[dofs[a]]
+        for i in range(3):
+            J[i, a] = jacp[i, dofs[a]]
+            J[3 + i, a] = jacr[i, dofs[a]]
+        for b in range(n):
+            M[a, b] = mfull[dofs[a], dofs[b]]
+    # desired force and torque; orientation_error = 0.5 Σ_c (current_c × desired_c), by columns
+    for i in range(3):
+        i1 = (i + 1) % 3
+        i2 = (i + 2) % 3
+        s = 0.0
+        for c in range(3):
+            s += R[i1, c] * goal_ori[i2, c] - R[i2, c] * goal_ori[i1, c]
+        oe[i] = 0.5 * s
+    for i in range(3):
+        F[i] = (goal_pos[i] - p[i]) * kp[i] + (-v[i]) * kd[i]
+        F[3 + i] = oe[i] * kp[3 + i] + (-w[i]) * kd[3 + i]
+    # opspace_matrices: M⁻¹, Λ⁻¹ = J M⁻¹ Jᵀ (its diagonal blocks are the pos / ori ones), Λ's
+    Minv, A, Li, Lsub, work = ws[_MINV], ws[_A], ws[_LI], ws[_LSUB], ws[_WORK]
+    Lf, Lp, Lo = ws[_LF], ws[_LP], ws[_LO]
+    _spd_inverse(M[:n, :n], Minv[:n, :n], work[:n, :n], rel_tol, False)
+    for r in range(6):  # A = J M⁻¹ (6, n)
+        for b in range(n):
+            s = 0.0
+            for c in range(n):
+                s += J[r, c] * Minv[c, b]
+            A[r, b] = s
+    for r in range(6):
+        for c in range(6):
+            s = 0.0
+            for b in range(n):
+                s += A[r, b] * J[c, b]
+            Li[r, c] = s
+    for r in range(6):  # symmetric in exact arithmetic; make it so in floating point
+        for c in range(r + 1, 6):
+            s = 0.5 * (Li[r, c] + Li[c, r])
+            Li[r, c] = s
+            Li[c, r] = s
+    for r in range(3):
+        for c in range(3):
+            Lsub[r, c] = Li[r, c]
+            Lsub[3 + r, 3 + c] = Li[3 + r, 3 + c]
+    _spd_inverse(Li[:6, :6], Lf[:6, :6], work[:6, :6], rel_tol, True)
+    _spd_inverse(Lsub[:3, :3], Lp[:3, :3], work[:3, :3], rel_tol, True)
+    _spd_inverse(Lsub[3:6, 3:6], Lo[:3, :3], work[:3, :3], rel_tol, True)
+    # decoupled wrench
+    if uncouple:
+        for r in range(3):
+            s = 0.0
+            so = 0.0
+            for c in range(3):
+                s += Lp[r, c] * F[c]
+                so += Lo[r, c] * F[3 + c]
+            wr[r] = s
+            wr[3 + r] = so
+    else:
+        for r in range(6):
+            s = 0.0
+            for c in range(6):
+                s += Lf[r, c] * F[c]
+            wr[r] = s
+    # nullspace matrix N = I − Jbar J, Jbar = M⁻¹ Jᵀ Λ = Aᵀ Λ (n, 6)
+    Jbar, N = ws[_JBAR], ws[_N]
+    for a in range(n):
+        for c in range(6):
+            s = 0.0
+            for r in range(6):
+                s += A[r, a] * Lf[r, c]
+            Jbar[a, c] = s
+    for a in range(n):
+        for b in range(n):
+            s = 0.0
+            for c in range(6):
+                s += Jbar[a, c] * J[c, b]
+            N[a, b] = (1.0 if a == b else 0.0) - s
+    # τ = Jᵀ w + qfrc_bias + Nᵀ M (kp (q₀ − q) − kv q̇)
+    kv_null = np.sqrt(NULLSPACE_KP) * 2.0
+    for a in range(n):
+        e[a] = NULLSPACE_KP * (q0[a] - q[a]) - kv_null * qd[a]
+    for a in range(n):
+        s = 0.0
+        for b in range(n):
+            s += M[a, b] * e[b]
+        g[a] = s
+    for a in range(n):
+        s = 0.0
+        for r in range(6):
+            s += J[r, a] * wr[r]
+        s += qfrc_bias[dofs[a]]
+        ns = 0.0
+        for b in range(n):
+            ns += N[b, a] * g[b]
+        tau[a] = s + ns
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_ctrl(tau, ctrl, acts, lo, hi) -> None:
+    """``ctrl[acts] = clip(tau, lo, hi)`` (np.clip's semantics; NaN passes)."""
+    for a in range(acts.shape[0]):
+        x = tau[a]
+        if x < lo[a]:
+            x = lo[a]
+        if x > hi[a]:
+            x = hi[a]
+        ctrl[acts[a]] = x
+
+
+@numba.njit(cache=True, nogil=True)
+def _substep_ctrl(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr, goal_pos,
+                  goal_ori, kp, kd, q0, uncouple, rel_tol, ws, tau, ctrl, acts, lo, hi) -> None:
+    """:func:`_osc_torques` then :func:`_apply_ctrl` in one dispatch (the Python loop's substep)."""
+    _osc_torques(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr,
+                 goal_pos, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, tau)
+    _apply_ctrl(tau, ctrl, acts, lo, hi)
+
+
+@numba.njit(cache=True, nogil=True)
+def _control_steps(mj, m_ptr, d_ptr, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl,
+                   sid, dofs, qadr, acts, lo, hi, goals_pos, goals_ori, kp, kd, q0, uncouple, rel_tol,
+                   ws, jacp, jacr, mfull, tau, box_adr, box_out) -> None:
+    """H control steps (goals (H, 3) and (H, 3, 3)), each ``n_sub`` × (``mj_step1``, controller,
+    ``mj_step2``), MuJoCo's C functions ``mj`` (:data:`_MJ_FUNCS`) called on the raw ``m_ptr`` /
+    ``d_ptr``; the box pose after each step into ``box_out`` (H, 7). The numpy arguments
+    ``qpos`` … ``ctrl`` are views of the same mjData's buffers."""
+    for h in range(goals_pos.shape[0]):
+        gp = goals_pos[h]
+        go = goals_ori[h]
+        for _ in range(n_sub):
+            _call_pp(mj[0], m_ptr, d_ptr)  # mj_step1
+            _call_ppppi(mj[2], m_ptr, d_ptr, jacp.ctypes.data, jacr.ctypes.data, sid)  # mj_jacSite
+            _call_ppp(mj[3], m_ptr, mfull.ctypes.data, qM.ctypes.data)  # mj_fullM
+            _osc_torques(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr,
+                         gp, go, kp, kd, q0, uncouple, rel_tol, ws, tau)
+            _apply_ctrl(tau, ctrl, acts, lo, hi)
+            _call_pp(mj[1], m_ptr, d_ptr)  # mj_step2
+        for i in range(7):
+            box_out[h, i] = qpos[box_adr + i]
+
+
+# ---------------------------------------------------------------------------------------------
+# The stepper.
+
+
+@dataclass(eq=False)
+class FastStepper:
+    """robosuite's control step (OSC_POSE, absolute world-frame goals) on the env's raw MuJoCo.
+
+    Build it once per env with :meth:`from_env`, which resolves every index and reads the gains;
+    it stays bound to that env's ``MjModel`` / ``MjData`` (their buffers are cached as views).
+
+    Attributes:
+        model, data: the env's raw MuJoCo structs (``env.sim.model._model``, ``env.sim.data._data``).
+        n_substeps: physics steps per control step, ``int(control_timestep / model_timestep)`` (25).
+        site_id: the end-effector site the OSC tracks (``gripper0_right_grip_site``).
+        dofs: (n,) the arm's dof (qvel) indices, n = 7.
+        qpos_adr: (n,) the arm's qpos indices.
+        actuators: (n,) the arm's actuator indices.
+        ctrl_low, ctrl_high: (n,) their ``actuator_ctrlrange``, N·m (read at build).
+        kp: (6,) OSC stiffness, position N/m per kg of Λ (1/s²), then orientation.
+        kd: (6,) OSC damping, 1/s.
+        initial_joint: (n,) nullspace target, rad (the controller's; :meth:`restore` sets it).
+        uncouple: robosuite's ``uncouple_pos_ori``.
+        box_qpos_adr: qpos address of the box's free joint (7 values).
+        loop: ``"numba"`` (one compiled function per call) or ``"python"`` (module docstring).
+        pivot_fallback: relative Cholesky pivot under which an inversion goes to LAPACK
+            (``inf``: always, i.e. robosuite's own inv/pinv calls).
+        controller: the env's arm controller (for :meth:`sync_controller`).
+        snapshot_index: index of that controller in :class:`Snapshot` ``.controllers``.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    n_substeps: int
+    site_id: int
+    dofs: np.ndarray
+    qpos_adr: np.ndarray
+    actuators: np.ndarray
+    ctrl_low: np.ndarray
+    ctrl_high: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    initial_joint: np.ndarray
+    uncouple: bool
+    box_qpos_adr: int
+    loop: str = "numba"
+    pivot_fallback: float = PIVOT_FALLBACK
+    controller: Any = field(default=None, repr=False)
+    snapshot_index: int = 0
+    _views: tuple = field(default=(), repr=False)
+    _ws: np.ndarray | None = field(default=None, repr=False)
+    _jacp: np.ndarray | None = field(default=None, repr=False)
+    _jacr: np.ndarray | None = field(default=None, repr=False)
+    _mfull: np.ndarray | None = field(default=None, repr=False)
+    _tau: np.ndarray | None = field(default=None, repr=False)
+    _goal_pos: np.ndarray = field(default_factory=lambda: np.zeros((1, 3)), repr=False)
+    _goal_ori: np.ndarray = field(default_factory=lambda: np.zeros((1, 3, 3)), repr=False)
+    _box: np.ndarray = field(default_factory=lambda: np.zeros((1, 7)), repr=False)
+    _rotvec_cache: tuple = field(default=(b"", None), repr=False)
+    _last_h: int = field(default=0, repr=False)
+
+    # ------------------------------------------------------------------ building
+
+    @classmethod
+    def from_env(cls, env, loop: str = "numba", pivot_fallback: float = PIVOT_FALLBACK) -> "FastStepper":
+        """Resolve everything once from a reset PushBox env (unwrapped, or inside wrappers).
+
+        Raises:
+            NotImplementedError: the env's control is not what this path reproduces (one
+                fixed-base arm, OSC_POSE with absolute world-frame input, fixed impedance, no
+                interpolator or limits, lite physics, nothing else actuated).
+        """
+        while hasattr(env, "env"):
+            env = env.env
+        if loop not in ("numba", "python"):
+            raise ValueError(f"loop must be 'numba' or 'python', got {loop!r}")
+        if len(env.robots) != 1:
+            raise NotImplementedError("fast_step: one robot only")
+        robot = env.robots[0]
+        arm = robot.arms[0]
+        controller = robot.composite_controller.part_controllers[arm]
+        _check_supported(env, robot, controller, arm)
+        model, data = env.sim.model._model, env.sim.data._data
+        acts = np.asarray(robot._ref_actuators_indexes_dict[arm], dtype=np.intp)
+        n = len(controller.qvel_index)
+        all_parts = [id(c) for r in env.robots for c in r.composite_controller.part_controllers.values()]
+        stepper = cls(
+            model=model,
+            data=data,
+            n_substeps=int(env.control_timestep / env.model_timestep),
+            site_id=int(model.site(controller.ref_name).id),
+            dofs=np.asarray(controller.qvel_index, dtype=np.intp),
+            qpos_adr=np.asarray(controller.qpos_index, dtype=np.intp),
+            actuators=acts,
+            ctrl_low=np.array(model.actuator_ctrlrange[acts, 0]),
+            ctrl_high=np.array(model.actuator_ctrlrange[acts, 1]),
+            kp=np.array(controller.kp, dtype=float),
+            kd=np.array(controller.kd, dtype=float),
+            initial_joint=np.array(controller.initial_joint, dtype=float),
+            uncouple=bool(controller.uncoupling),
+            box_qpos_adr=int(env.box_qpos_adr),
+            loop=loop,
+            pivot_fallback=float(pivot_fallback),
+            controller=controller,
+            snapshot_index=all_parts.index(id(controller)),
+        )
+        stepper._views = (data.qpos, data.qvel, data.qfrc_bias, data.site_xpos, data.site_xmat, data.qM, data.ctrl)
+        stepper._ws = _workspace(n)
+        stepper._jacp = np.zeros((3, model.nv))
+        stepper._jacr = np.zeros((3, model.nv))
+        stepper._mfull = np.zeros((model.nv, model.nv))
+        stepper._tau = np.zeros(n)
+        return stepper
+
+    # ------------------------------------------------------------------ state
+
+    def restore(self, snapshot: Snapshot) -> None:
+        """Lean physics-only restore (≈ 2 µs): ``mj_setState(mjSTATE_INTEGRATION)`` and the
+        nullspace target. No ``mj_forward`` (``mj_step1`` recomputes everything the step reads)
+        and none of the deep copies of observables and histories that ``restore_snapshot``
+        makes. Enough for :meth:`step`; *not* for robosuite's ``env.step`` (use
+        :func:`~robosuite_push.env.cloning.restore_snapshot` for that)."""
+        mujoco.mj_setState(self.model, self.data, snapshot.physics, PHYSICS_STATE)
+        self.initial_joint[:] = snapshot.controllers[self.snapshot_index]["initial_joint"]
+
+    def restore_physics(self, physics: np.ndarray) -> None:
+        """``mj_setState`` of a (mj_stateSize(mjSTATE_INTEGRATION),) vector; nothing else."""
+        mujoco.mj_setState(self.model, self.data, physics, PHYSICS_STATE)
+
+    def box_pose(self) -> np.ndarray:
+        """(7,) box pose in the world frame ``[x, y, z, qw, qx, qy, qz]`` (m; a copy)."""
+        return np.array(self.data.qpos[self.box_qpos_adr : self.box_qpos_adr + 7])
+
+    # ------------------------------------------------------------------ stepping
+
+    def _set_goal(self, action: np.ndarray, h: int) -> None:
+        """robosuite's ``set_goal`` for absolute world-frame input, into goal slot ``h``."""
+        self._goal_pos[h] = action[0:3]
+        rotvec = action[3:6]
+        key = rotvec.tobytes()
+        if self._rotvec_cache[0] != key:  # the search holds the rod's orientation: cache it
+            self._rotvec_cache = (key, Rotation.from_rotvec(rotvec).as_matrix())
+        self._goal_ori[h] = self._rotvec_cache[1]
+
+    def step(self, action: Sequence[float], sync: bool = False) -> np.ndarray:
+        """One control step: the physics of robosuite's ``env.step(action)``.
+
+        Args:
+            action: (6,) ``[goal_pos (m, world), goal_rotvec (rad, world)]``.
+            sync: also write the controller's cached state (:meth:`sync_controller`).
+
+        Returns:
+            (7,) the box pose afterwards, as :meth:`box_pose`.
+        """
+        return self.rollout(np.asarray(action, dtype=float).reshape(1, -1), sync=sync)[0]
+
+    def rollout(self, actions: np.ndarray, sync: bool = False) -> np.ndarray:
+        """H consecutive control steps.
+
+        Args:
+            actions: (H, 6) OSC actions, as for :meth:`step`.
+            sync: write the controller's cached state after the last step.
+
+        Returns:
+            (H, 7) the box pose after each step, ``[x, y, z, qw, qx, qy, qz]``.
+        """
+        actions = np.asarray(actions, dtype=float)
+        if actions.ndim != 2 or actions.shape[1] != 6 or actions.shape[0] == 0:
+            raise ValueError(f"actions must be (H, 6) with H ≥ 1, got {actions.shape}")
+        H = actions.shape[0]
+        if self._goal_pos.shape[0] < H:
+            self._goal_pos, self._goal_ori, self._box = np.zeros((H, 3)), np.zeros((H, 3, 3)), np.zeros((H, 7))
+        for h in range(H):
+            self._set_goal(actions[h], h)
+        qpos, qvel, bias, sxpos, sxmat, qM, ctrl = self._views
+        if self.loop == "numba":
+            _control_steps(_MJ_FUNCS, self.model._address, self.data._address, self.n_substeps, qpos, qvel, bias,
+                           sxpos, sxmat, qM, ctrl, self.site_id, self.dofs, self.qpos_adr, self.actuators,
+                           self.ctrl_low, self.ctrl_high, self._goal_pos[:H], self._goal_ori[:H], self.kp, self.kd,
+                           self.initial_joint, self.uncouple, self.pivot_fallback, self._ws, self._jacp, self._jacr,
+                           self._mfull, self._tau, self.box_qpos_adr, self._box[:H])
+        else:
+            m, d, sid, ws, tau = self.model, self.data, self.site_id, self._ws, self._tau
+            jacp, jacr, mfull = self._jacp, self._jacr, self._mfull
+            for h in range(H):
+                gp, go = self._goal_pos[h], self._goal_ori[h]
+                for _ in range(self.n_substeps):
+                    mujoco.mj_step1(m, d)
+                    mujoco.mj_jacSite(m, d, jacp, jacr, sid)
+                    mujoco.mj_fullM(m, mfull, qM)
+                    _substep_ctrl(jacp, jacr, mfull, qpos, qvel, bias, sxpos, sxmat, sid, self.dofs, self.qpos_adr,
+                                  gp, go, self.kp, self.kd, self.initial_joint, self.uncouple, self.pivot_fallback,
+                                  ws, tau, ctrl, self.actuators, self.ctrl_low, self.ctrl_high)
+                    mujoco.mj_step2(m, d)
+                self._box[h] = qpos[self.box_qpos_adr : self.box_qpos_adr + 7]
+        self._last_h = H - 1
+        if sync:
+            self.sync_controller()
+        return np.array(self._box[:H])
+
+    def sync_controller(self) -> None:
+        """Write into the env's arm controller what robosuite's would hold after the last step:
+        the goal, the last substep's arm state (site pose and velocities, Jacobians, mass
+        matrix, joint positions and velocities), the unclipped torques, ``new_update = True``.
+        The env's bookkeeping (timestep, observables, histories) stays as it was."""
+        c, n = self.controller, len(self.dofs)
+        vec, M, J, R = self._ws[_VEC], self._ws[_M], self._ws[_J], self._ws[_R]
+        c.goal_pos = np.array(self._goal_pos[self._last_h])
+        c.goal_ori = np.array(self._goal_ori[self._last_h])
+        c.ref_pos[:] = vec[2, :3]
+        c.ref_ori_mat[:, :] = R[:3, :3]
+        c.ref_pos_vel[:] = vec[3, :3]
+        c.ref_ori_vel[:] = vec[4, :3]
+        c.J_pos[:, :] = J[:3, :n]
+        c.J_ori[:, :] = J[3:6, :n]
+        c.J_full[:, :] = J[:6, :n]
+        c.joint_pos = np.array(vec[0, :n])
+        c.joint_vel = np.array(vec[1, :n])
+        c.mass_matrix = np.asfortranarray(M[:n, :n])
+        c.torques = np.array(self._tau)
+        c.new_update = True
+
+
+def _check_supported(env, robot, controller, arm) -> None:
+    """Raise NotImplementedError unless the env's control is what :class:`FastStepper` does."""
+    from robosuite.controllers.parts.arm.osc import OperationalSpaceController
+
+    c, problems = controller, []
+    if not (env.lite_physics and c.lite_physics):
+        problems.append("lite_physics must be True (robosuite's step is then mj_step1 / mj_step2)")
+    if not isinstance(c, OperationalSpaceController) or not c.use_ori:
+        problems.append("the arm controller must be OSC_POSE")
+    else:
+        if (c.input_type, c.input_ref_frame, c.impedance_mode) != ("absolute", "world", "fixed"):
+            problems.append("OSC input must be absolute, in the world frame, with fixed impedance")
+        if c.interpolator_pos is not None or c.interpolator_ori is not None:
+            problems.append("no interpolators")
+        if c.position_limits is not None or c.orientation_limits is not None:
+            problems.append("no position / orientation limits")
+        model = env.sim.model._model
+        base_site = model.site(f"{c.naming_prefix}{c.part_name}_center").id
+        if model.body_weldid[model.site_bodyid[base_site]] != 0:
+            problems.append("the arm's base must be welded to the world (its velocity is taken as zero)")
+    if robot.action_dim != 6:
+        problems.append(f"the action must be 6-dim (got {robot.action_dim})")
+    for name in robot.composite_controller.part_controllers:
+        if name != arm and len(robot._ref_actuators_indexes_dict.get(name, [])) > 0:
+            problems.append(f"part {name!r} has actuators")
+    if problems:
+        raise NotImplementedError("fast_step: " + "; ".join(problems))
+
+
+# ---------------------------------------------------------------------------------------------
+# A pushing state and the benchmark.
+
+
+def pushing_state(info: dict[str, Any] | None = None, pushes: int = 5, force: float = 10.0, push_axis: int = 2):
+    """An env whose rod is pushing the box: approach (up, across, down behind the face), then
+    ``pushes`` steps of ``force`` newtons along ``push_axis``.
+
+    Args:
+        info: :func:`~robosuite_push.env.factory.env_info` output; default: the nominal scene,
+            box at (-0.15, -0.1) on the table, axis-aligned.
+
+    Returns:
+        env (a reset PushBox, unwrapped), its :class:`Snapshot`, and the
+        :class:`~robosuite_push.control.ik.PushGeometry` used.
+    """
+    from robosuite_push.config import SceneConfig
+    from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
+    from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
+    from robosuite_push.env.pusher import ROD_RADIUS
+
+    if info is None:
+        scene = SceneConfig()
+        info = env_info(scene, np.array([-0.15, -0.1, scene.box_rest_z(), 1.0, 0.0, 0.0, 0.0]))
+    scene = SceneConfig.from_dict(info["scene"])
+    env = make_env(info)
+    geometry = PushGeometry(scene.box_size, scene.table_top_z)
+    centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
+    pre = centre - normal * (ROD_RADIUS + geometry.standoff)
+    pre[2] = geometry.site_z
+    eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+    for goal in approach_waypoints(eef, pre, geometry, CONTROL_FREQ):
+        env.step(hold_action(goal))
+    for _ in range(pushes):
+        centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
+        env.step(push_action(env, Push(force, centre, normal), geometry))
+    return env, take_snapshot(env), geometry
+
+
+def measure(info: dict[str, Any] | None = None, repeats: int = 7, evaluations: int = 40,
+            candidates: int = 8, seed: int = 0) -> dict[str, Any]:
+    """Candidate evaluations per second, side by side, from a pushing state (rod on the box).
+
+    One evaluation = restore the snapshot + one control step (25 physics substeps) of one
+    candidate action (random pushes of 5–25 N around the face centre). Paths:
+
+    * ``limit``: ``mj_setState`` + 25 × ``mj_step``, no controller (the physics limit);
+    * ``robosuite``: :func:`restore_snapshot` + robosuite's ``env.step``;
+    * ``fast``: :meth:`FastStepper.restore` + :meth:`FastStepper.step`;
+    * ``fast_full_restore``: :func:`restore_snapshot` + :meth:`FastStepper.step`;
+    * ``fast_python_loop``: lean restore + the ``loop="python"`` stepper.
+
+    The paths run interleaved, ``repeats`` rounds of ``evaluations`` each; the figures are medians
+    over rounds, so a busy machine slows all paths alike. Wall-clock figures, and the process's
+    CPU time (``time.process_time``), which other processes on a shared machine disturb less.
+
+    Returns:
+        ``{"evals_per_s": {path: median}, "us_per_eval": {path: median wall µs},
+        "ratio_to_limit": {path: limit time / path time}, "cpu_us_per_eval": {...},
+        "cpu_ratio_to_limit": {...}, "restore_us": {"restore_snapshot": .., "lean": ..},
+        "repeats": .., "evaluations": .., "n_substeps": ..}``.
+    """
+    from robosuite_push.control.ik import Push, face_frame, push_action
+
+    env, snapshot, geometry = pushing_state(info)
+    scene_size = env.scene.box_size
+    rng = np.random.default_rng(seed)
+    centre, normal, tangent = face_frame(env.box_pose, 2, scene_size)
+    actions = [push_action(env, Push(rng.uniform(5, 25), centre + tangent * rng.uniform(-0.03, 0.03), normal), geometry)
+               for _ in range(candidates)]
+    fast = FastStepper.from_env(env)
+    fast_py = FastStepper.from_env(env, loop="python")
+    model, data = fast.model, fast.data
+
+    def limit(k: int) -> None:
+        mujoco.mj_setState(model, data, snapshot.physics, PHYSICS_STATE)
+        for _ in range(fast.n_substeps):
+            mujoco.mj_step(model, data)
+
+    def robosuite(k: int) -> None:
+        restore_snapshot(env, snapshot)
+        env.step(actions[k % candidates])
+
+    def fast_path(k: int) -> None:
+        fast.restore(snapshot)
+        fast.step(actions[k % candidates])
+
+    def fast_full_restore(k: int) -> None:
+        restore_snapshot(env, snapshot)
+        fast.step(actions[k % candidates])
+
+    def fast_python_loop(k: int) -> None:
+        fast_py.restore(snapshot)
+        fast_py.step(actions[k % candidates])
+
+    paths: dict[str, Callable[[int], None]] = {
+        "limit": limit, "robosuite": robosuite, "fast": fast_path,
+        "fast_full_restore": fast_full_restore, "fast_python_loop": fast_python_loop,
+    }
+    for f in paths.values():  # compile / warm up
+        f(0)
+    wall: dict[str, list[float]] = {k: [] for k in paths}
+    cpu: dict[str, list[float]] = {k: [] for k in paths}
+    restores: dict[str, list[float]] = {"restore_snapshot": [], "lean": []}
+
+    def timed(f: Callable[[int], None]) -> tuple[float, float]:
+        w0, c0 = time.perf_counter(), time.process_time()
+        for k in range(evaluations):
+            f(k)
+        return (time.perf_counter() - w0) / evaluations, (time.process_time() - c0) / evaluations
+
+    for _ in range(repeats):
+        for name, f in paths.items():
+            w, c = timed(f)
+            wall[name].append(w)
+            cpu[name].append(c)
+        restores["restore_snapshot"].append(timed(lambda k: restore_snapshot(env, snapshot))[0])
+        restores["lean"].append(timed(lambda k: fast.restore(snapshot))[0])
+    med = {k: statistics.median(v) for k, v in wall.items()}
+    med_cpu = {k: statistics.median(v) for k, v in cpu.items()}
+    restore_snapshot(env, snapshot)
+    return {
+        "evals_per_s": {k: 1.0 / v for k, v in med.items()},
+        "us_per_eval": {k: v * 1e6 for k, v in med.items()},
+        "ratio_to_limit": {k: med["limit"] / v for k, v in med.items()},
+        "cpu_us_per_eval": {k: v * 1e6 for k, v in med_cpu.items()},
+        "cpu_ratio_to_limit": {k: med_cpu["limit"] / v for k, v in med_cpu.items()},
+        "restore_us": {k: statistics.median(v) * 1e6 for k, v in restores.items()},
+        "repeats": repeats,
+        "evaluations": evaluations,
+        "n_substeps": fast.n_substeps,
+    }
+
+
+if __name__ == "__main__":  # python -m robosuite_push.search.fast_step
+    import json
+
+    print(json.dumps(measure(), indent=2))
