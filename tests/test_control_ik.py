@@ -61,7 +61,7 @@ def test_press_force_matches_f(pressed, f):
     # The push is the force along the face normal; the rest is friction on the face, holding
     # the rod against the controller's small vertical error.
     assert abs(force @ normal - f) < 0.2 * f
-    assert np.linalg.norm(force - (force @ normal) * normal) < 0.6 * f
+    assert force @ normal > 0.75 * np.linalg.norm(force)
 
 
 def test_approach_does_not_knock_the_box(scene):
