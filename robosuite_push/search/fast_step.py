@@ -38,15 +38,18 @@ Cholesky in plain loops. That *is* robosuite's ``pinv`` unless a singular value 
 ``1e-15·σ_max``; whenever a Cholesky pivot is below ``pivot_fallback`` (default
 :data:`PIVOT_FALLBACK`) of the matrix's largest diagonal entry — near a singularity — that
 matrix goes to LAPACK's ``pinv`` / ``inv`` instead (robosuite's own calls, via numba). Results
-differ from robosuite's by rounding only. Measured alternatives (``measure``, 2-core machine):
-robosuite's own numba-jitted ``opspace_matrices`` costs ≈ 17–27 µs a substep (3 LAPACK pinv + inv),
-the Cholesky loops ≈ 1 µs; a Python loop of MuJoCo-binding calls costs ≈ 5 µs a substep more than
-the compiled loop.
+differ from robosuite's by rounding only. Measured on the 2-core machine (median, rod pushing
+the box): robosuite's jitted ``opspace_matrices`` alone ≈ 27 µs a call (LAPACK ``inv`` + three
+SVD-based ``pinv``), so ``pivot_fallback=inf`` (always LAPACK) reaches only ≈ 0.65 of the physics
+limit; with the Cholesky loops the whole per-substep overhead — ``mj_jacSite``, ``mj_fullM``,
+controller, ``ctrl`` — is ≈ 2 µs against ≈ 38 µs of physics. A numpy version pays ≈ 1–3 µs of
+call overhead per array operation, tens per substep.
 
 Loop: ``loop="numba"`` (default) runs the H control steps — ``mj_step1``, ``mj_jacSite``,
 ``mj_fullM``, controller, ``mj_step2`` — in one compiled function calling MuJoCo's C library on the
 raw ``mjModel*`` / ``mjData*``; ``loop="python"`` calls the same MuJoCo functions through the Python
-bindings, only the controller compiled (a fallback; same numbers).
+bindings, only the controller compiled (a fallback, bit-identical results, ≈ 4 µs a substep
+slower).
 
 Contract of use (how the search uses it): restore a snapshot (:meth:`FastStepper.restore`, a lean
 physics-only restore, or :func:`~robosuite_push.env.cloning.restore_snapshot`), step with
@@ -54,9 +57,16 @@ physics-only restore, or :func:`~robosuite_push.env.cloning.restore_snapshot`), 
 MuJoCo state afterwards is the one robosuite's ``env.step`` would leave (to rounding). The env's
 *bookkeeping* is not advanced — ``env.timestep``, ``cur_time``, observables and their cache, the
 robots' history buffers — and the arm controller's cached state (goal, Jacobians, mass matrix,
-...) only by :meth:`FastStepper.sync_controller` (``sync=True``), which code reading it between
-steps needs (``control.ik.press_offset``). So a search env stepped this way is restored from a
-snapshot before each candidate, and the execution env always steps with robosuite's ``env.step``.
+end-effector velocity) only by :meth:`FastStepper.sync_controller` (``step(..., sync=True)``) or
+``restore(..., controller=True)``: code that reads it between steps needs them
+(``control.ik.press_offset``, so ``push_action``). So a search env stepped this way is restored
+from a snapshot before each candidate, and the execution env always steps with robosuite's
+``env.step``. A closed-loop horizon (IK recomputed every step) is ``restore(snap, controller=True)``
+then ``step(push_action(env, ...), sync=True)`` per step; :meth:`FastStepper.rollout` is for
+actions known in advance. The stepper holds views of the env's MjData: rebuild it if ``env.sim``
+is replaced (a hard reset, ``reset_from_xml_string``). A MuJoCo *fatal* error (``mju_error``, not a
+warning) inside the compiled loop does not become a Python exception and may end the process;
+``loop="python"`` raises it.
 """
 
 from __future__ import annotations
@@ -90,7 +100,7 @@ PIVOT_FALLBACK = 1e-10
 
 # ---------------------------------------------------------------------------------------------
 # MuJoCo's C functions, callable from numba. Their addresses in libmujoco (the library the Python
-# bindings load) are passed in as integers and called through these intrinsics: numba cannot
+# bindings load: the process maps it once) are passed in as integers and called through these intrinsics: numba cannot
 # cache a function that uses ctypes globals, and calls through ctypes objects passed as
 # first-class function arguments cost ≈ 2.5 µs each.
 
@@ -109,7 +119,7 @@ _LIB = _load_libmujoco()
 
 #: Addresses of mj_step1, mj_step2, mj_jacSite, mj_fullM (MuJoCo 3.3 signatures, mujoco.h).
 _MJ_FUNCS = np.array(
-    [ctypes.cast(getattr(_LIB, name), ctypes.c_void_p).value for name in ("mj_step1", "mj_step2", "mj_jacSite", "mj_fullM")],
+    [ctypes.cast(getattr(_LIB, f), ctypes.c_void_p).value for f in ("mj_step1", "mj_step2", "mj_jacSite", "mj_fullM")],
     dtype=np.intp,
 )
 
@@ -411,8 +421,8 @@ class FastStepper:
         qpos_adr: (n,) the arm's qpos indices.
         actuators: (n,) the arm's actuator indices.
         ctrl_low, ctrl_high: (n,) their ``actuator_ctrlrange``, N·m (read at build).
-        kp: (6,) OSC stiffness, position N/m per kg of Λ (1/s²), then orientation.
-        kd: (6,) OSC damping, 1/s.
+        kp: (6,) OSC stiffness, position then orientation, 1/s² (task force Λ (kp e − kd v)).
+        kd: (6,) OSC damping, 1/s (``2 √kp · damping_ratio``).
         initial_joint: (n,) nullspace target, rad (the controller's; :meth:`restore` sets it).
         uncouple: robosuite's ``uncouple_pos_ori``.
         box_qpos_adr: qpos address of the box's free joint (7 values).
@@ -508,14 +518,26 @@ class FastStepper:
 
     # ------------------------------------------------------------------ state
 
-    def restore(self, snapshot: Snapshot) -> None:
+    def restore(self, snapshot: Snapshot, controller: bool = False) -> None:
         """Lean physics-only restore (≈ 2 µs): ``mj_setState(mjSTATE_INTEGRATION)`` and the
         nullspace target. No ``mj_forward`` (``mj_step1`` recomputes everything the step reads)
         and none of the deep copies of observables and histories that ``restore_snapshot``
         makes. Enough for :meth:`step`; *not* for robosuite's ``env.step`` (use
-        :func:`~robosuite_push.env.cloning.restore_snapshot` for that)."""
+        :func:`~robosuite_push.env.cloning.restore_snapshot` for that).
+
+        Args:
+            snapshot: taken from an env built the same way.
+            controller: also put the arm controller's attributes back as in the snapshot (what
+                ``restore_snapshot`` does for it; ≈ 10 µs), for code that reads them before
+                stepping, e.g. ``control.ik.push_action``.
+        """
         mujoco.mj_setState(self.model, self.data, snapshot.physics, PHYSICS_STATE)
-        self.initial_joint[:] = snapshot.controllers[self.snapshot_index]["initial_joint"]
+        state = snapshot.controllers[self.snapshot_index]
+        self.initial_joint[:] = state["initial_joint"]
+        if controller:
+            c = self.controller
+            for k, v in state.items():
+                setattr(c, k, v.copy() if isinstance(v, np.ndarray) else v)
 
     def restore_physics(self, physics: np.ndarray) -> None:
         """``mj_setState`` of a (mj_stateSize(mjSTATE_INTEGRATION),) vector; nothing else."""
