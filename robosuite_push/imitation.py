@@ -48,7 +48,12 @@ class ImitationConfig:
         push_axis: signed box axis to push along (``+1`` = +x … ``-2`` = −y); ``None``: the
             axis closest to the demo's net displacement.
         horizon: control steps each candidate is scored over (receding horizon; 1 = the report).
+        steer_gain: rad/m. A pushed box corrects a sideways error only by turning first; with a
+            gain ``k`` the orientation targets of the search are turned towards the path by
+            ``atan(k · lateral error)`` (0 = eq. 3 as the report has it). Metrics always use the
+            true targets.
         identification: fit the search env's box mass and friction online; ``None``: off.
+        fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
     """
 
     seed: int = 0
@@ -56,7 +61,9 @@ class ImitationConfig:
     w_l: float = 100.0
     push_axis: int | None = None
     horizon: int = 1
+    steer_gain: float = 0.0
     identification: IdentificationConfig | None = None
+    fast: bool = True
 
 
 @dataclass
@@ -135,10 +142,10 @@ def imitate(
     search = StateCloningWrapper(make_env(env_info))
     execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
-    evaluator = SerialEvaluator(search, geometry, config.w_l, config.horizon)
+    evaluator = SerialEvaluator(search, geometry, config.w_l, config.horizon, fast=config.fast)
     identifier = None
     if config.identification is not None:
-        identifier = OnlineIdentifier(search, read_dynamics(search), config.identification, config.seed)
+        identifier = OnlineIdentifier(evaluator, read_dynamics(search), config.identification, config.seed)
 
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
@@ -181,7 +188,8 @@ def imitate(
             if not method.searches:
                 best_push, best_action = pushes[0], push_action(exe, pushes[0], geometry)
                 continue
-            cand_costs, cand_actions, outcomes = evaluator.evaluate(snapshot, pushes, target_poses[i + 1:])
+            aims = steer_targets(box_pose, target_poses[i + 1 : i + 1 + config.horizon], config.steer_gain)
+            cand_costs, cand_actions, outcomes = evaluator.evaluate(snapshot, pushes, aims)
             cand_costs += np.array([p.penalty for p in pushes])
             method.tell(pushes, cand_costs)
             k = int(np.argmin(cand_costs))
@@ -208,7 +216,7 @@ def imitate(
     metrics.update(
         steps=steps,
         approach_steps=approach_steps,
-        candidate_evaluations=evaluator.evaluations + (identifier.evaluations if identifier else 0),
+        candidate_evaluations=evaluator.evaluations,
         wall_time_s=time.perf_counter() - start,
         execution_dynamics=dynamics,
     )
@@ -222,20 +230,35 @@ def imitate(
     )
 
 
+def steer_targets(box_pose: np.ndarray, targets: np.ndarray, gain: float) -> np.ndarray:
+    """Targets (H, 7) whose yaw is turned by ``atan(gain · l)`` towards the path, ``l`` the
+    box's signed lateral offset (m) from the first target, measured across its heading."""
+    if gain == 0.0:
+        return targets
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_quat(targets[:, [4, 5, 6, 3]])
+    heading = rot[0].apply([1.0, 0.0, 0.0])
+    left = np.array([-heading[1], heading[0], 0.0])
+    lateral = float((targets[0, :3] - box_pose[:3]) @ left)
+    turn = Rotation.from_euler("z", np.arctan(gain * lateral))
+    out = targets.copy()
+    out[:, [4, 5, 6, 3]] = (turn * rot).as_quat()
+    return out
+
+
 def _open_loop_error(evaluator: SerialEvaluator, snapshot, target_poses: np.ndarray, push_axis: int,
                      scene: SceneConfig) -> Callable[[float], float]:
     """``f ↦`` mean position error (m) of pushing the face centre with ``f`` for the whole run,
     open loop, in the search env from ``snapshot`` (calibrates the constant-push baseline)."""
 
     def error(f: float) -> float:
-        evaluator.search.restore(snapshot)
-        env = evaluator.env
-        errors = []
+        evaluator.restore(snapshot)
+        pose, errors = evaluator.env.box_pose, []
         for target in target_poses[1:]:
-            centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
-            evaluator.search.step(push_action(env, Push(f, centre, normal), evaluator.geometry))
-            errors.append(np.linalg.norm(env.box_pose[:3] - target[:3]))
-        evaluator.evaluations += len(errors)
+            centre, normal, _ = face_frame(pose, push_axis, scene.box_size)
+            pose = evaluator.step(push_action(evaluator.env, Push(f, centre, normal), evaluator.geometry))
+            errors.append(np.linalg.norm(pose[:3] - target[:3]))
         return float(np.mean(errors))
 
     return error

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import datetime
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +30,9 @@ import h5py
 import numpy as np
 import robosuite
 
+from robosuite_push import __version__
 from robosuite_push.errors import InputError
+from robosuite_push.outputs.files import atomic_path
 
 DEMO_GROUP = "data/demo_1"
 
@@ -92,12 +92,7 @@ def write_demo(path: str | Path, demo: Demo, overwrite: bool = True) -> Path:
     if path.exists() and not overwrite:
         raise InputError(f"{path}: exists (use --force to overwrite)")
     _validate_poses(np.asarray(demo.target_poses, dtype=float), "target/poses", str(path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as err:
-        raise InputError(f"{path}: cannot write ({err.strerror})") from None
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             data = f.create_group("data")
             now = datetime.datetime.now()
@@ -106,8 +101,6 @@ def write_demo(path: str | Path, demo: Demo, overwrite: bool = True) -> Path:
             data.attrs["repository_version"] = robosuite.__version__
             data.attrs["env"] = demo.env_info["env_name"]
             data.attrs["env_info"] = json.dumps(demo.env_info)
-            from robosuite_push import __version__
-
             data.attrs["robosuite_push_version"] = __version__
             grp = f.create_group(DEMO_GROUP)
             grp.attrs["model_file"] = demo.model_file
@@ -127,10 +120,6 @@ def write_demo(path: str | Path, demo: Demo, overwrite: bool = True) -> Path:
                 dset = grp.create_dataset(key, data=np.asarray(value))
                 if key.endswith("poses") and dset.ndim == 2 and dset.shape[1] == 7:
                     dset.attrs["quat_order"] = "wxyz"
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -25,6 +25,9 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     except OSError as err:
         raise InputError(f"{path}: cannot write ({err.strerror})") from None
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
     try:
         yield Path(tmp)
         os.replace(tmp, path)

@@ -56,20 +56,19 @@ class OnlineIdentifier:
     """Fits the search env's box mass and friction to what the execution env did.
 
     Args:
-        search: the search env (a :class:`~robosuite_push.env.cloning.StateCloningWrapper`).
+        evaluator: steps the search env (:class:`~robosuite_push.search.evaluate.SerialEvaluator`).
         nominal: ``{"box_mass": kg, "contact_friction": μ}`` the search env starts with.
         config: window, schedule and optimizer budget.
         seed: seeds the optimizer.
     """
 
-    def __init__(self, search, nominal: dict[str, Any], config: IdentificationConfig, seed: int) -> None:
-        self.search, self.config = search, config
+    def __init__(self, evaluator, nominal: dict[str, Any], config: IdentificationConfig, seed: int) -> None:
+        self.evaluator, self.config = evaluator, config
         self.nominal_mass, self.nominal_friction = float(nominal["box_mass"]), float(nominal["contact_friction"])
         self._log = np.zeros(2)  # log factors (mass, friction)
         self._steps: deque[tuple[Snapshot, np.ndarray, np.ndarray]] = deque(maxlen=config.window)
         self._rng = np.random.default_rng(seed)
         self._count = 0
-        self.evaluations = 0
         self.history: list[tuple[int, float, float]] = []
 
     @property
@@ -83,7 +82,7 @@ class OnlineIdentifier:
     def apply(self, log_factors: np.ndarray | None = None) -> None:
         """Write the current (or the given) estimate into the search env's model."""
         log = self._log if log_factors is None else log_factors
-        set_box_dynamics(self.search, self.nominal_mass * np.exp(log[0]), self.nominal_friction * np.exp(log[1]))
+        set_box_dynamics(self.evaluator.env, self.nominal_mass * np.exp(log[0]), self.nominal_friction * np.exp(log[1]))
 
     def record(self, snapshot: Snapshot, action: np.ndarray, observed: np.ndarray) -> None:
         """Keep an executed step; refit every ``config.every`` steps."""
@@ -95,13 +94,9 @@ class OnlineIdentifier:
 
     def _prediction_error(self, log_factors: np.ndarray) -> float:
         self.apply(log_factors)
-        env = unwrap(self.search)
         error = 0.0
         for snapshot, action, observed in self._steps:
-            self.search.restore(snapshot)
-            self.search.step(action)
-            error += float(np.sum((env.box_pose[:2] - observed[:2]) ** 2))
-        self.evaluations += len(self._steps)
+            error += float(np.sum((self.evaluator.predict(snapshot, action)[:2] - observed[:2]) ** 2))
         return error
 
     def _fit(self) -> None:

@@ -1,0 +1,45 @@
+#!/usr/bin/env python
+"""Write the curved test demos: demos/s_curve.hdf5 (an S, the box turning ±27°, ~108° in all)
+and demos/arc90.hdf5 (a quarter circle, the box turning 90°), generated from PushBox.
+
+    python scripts/make_curve_demos.py [--out-dir demos] [--force]
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, run  # noqa: E402
+
+
+def main() -> int:
+    parser = ArgumentParser(prog="make_curve_demos.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out-dir", default=str(ROOT / "demos"), help="folder to write to (demos/)")
+    parser.add_argument("--force", action="store_true", help="overwrite existing demos")
+    args = parser.parse_args()
+
+    from robosuite_push.config import SceneConfig
+    from robosuite_push.demo.io import write_demo
+    from robosuite_push.demo.make import demo_from_targets
+    from robosuite_push.demo.paths import arc, s_curve
+
+    scene = SceneConfig()
+    for name, (times, poses), params in (
+        ("s_curve", s_curve(scene), {"path": "s_curve", "length_m": 0.5, "amplitude_m": 0.04}),
+        ("arc90", arc(scene), {"path": "arc", "radius_m": 0.25, "turn_deg": 90.0}),
+    ):
+        out = Path(args.out_dir) / f"{name}.hdf5"
+        demo = demo_from_targets(scene, times, poses, source=name, attrs={"kind": "synthetic_path", "path": params})
+        write_demo(out, demo, overwrite=args.force)
+        print(f"{out}: {len(poses)} targets over {times[-1]:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    run(main)
