@@ -31,7 +31,7 @@ from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.metrics import summary
-from robosuite_push.search.evaluate import SerialEvaluator
+from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
 from robosuite_push.search.methods import Method, StepContext
 
@@ -54,6 +54,7 @@ class ImitationConfig:
             true targets.
         identification: fit the search env's box mass and friction online; ``None``: off.
         fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
+        workers: search envs evaluating candidates in parallel (same results as 1).
     """
 
     seed: int = 0
@@ -64,6 +65,7 @@ class ImitationConfig:
     steer_gain: float = 0.0
     identification: IdentificationConfig | None = None
     fast: bool = True
+    workers: int = 1
 
 
 @dataclass
@@ -139,13 +141,13 @@ def imitate(
     face_half_width = 0.5 * float(scene.box_size[1 - face_axis])
     rng = np.random.default_rng(config.seed)
 
-    search = StateCloningWrapper(make_env(env_info))
     execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
-    evaluator = SerialEvaluator(search, geometry, config.w_l, config.horizon, fast=config.fast)
+    evaluator = make_evaluator(lambda: StateCloningWrapper(make_env(env_info)), config.workers, geometry,
+                               config.w_l, config.horizon, fast=config.fast)
     identifier = None
     if config.identification is not None:
-        identifier = OnlineIdentifier(evaluator, read_dynamics(search), config.identification, config.seed)
+        identifier = OnlineIdentifier(evaluator, read_dynamics(evaluator.env), config.identification, config.seed)
 
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
@@ -212,6 +214,7 @@ def imitate(
         if on_step is not None:
             on_step(i)
 
+    evaluator.close()
     metrics: dict[str, Any] = summary(achieved[1:], target_poses[1:])
     metrics.update(
         steps=steps,

@@ -15,13 +15,15 @@ The steps (each a function here, composed by :func:`make_synthetic_demo`):
    (up, across, down behind the pushed face), then pushes with IK(f, n)
    (:func:`~robosuite_push.control.ik.push_action`) with a person-like force profile
    (:func:`force_profile`: rest, smooth ramp up, cruise, smooth ramp down, a slight tremor),
-   a few millimetres off the face centre so the box turns a few degrees. The peak force is
+   about 1.5 mm off the face centre so the box turns a few degrees (≈ 4° over 0.45 m). The peak force is
    calibrated so the box travels :attr:`PushProfile.distance_m`. The full ``qpos`` is recorded at
    every control step (20 Hz); time 0 is the first push step, the box at rest.
 3. :func:`interpolate_qpos`: the recording at the video's frame times (30 fps): linear for
    positions and joint angles, slerp for the box's quaternion. The interpolated box pose *is*
    the ground truth, since it is what is rendered.
-4. :func:`render_video`: each frame's ``qpos``, ``sim.forward()``, render, MPEG-4 part 2.
+4. :func:`render_frames` and :func:`write_video`: each frame's ``qpos``, ``sim.forward()``,
+   render, MPEG-4 part 2 (``cv2.VideoWriter``, ``mp4v``); every few frames a segmentation render
+   checks that nothing hides the tag (:func:`tag_visible_fraction`).
 5. :func:`camera_intrinsics`: the camera file, from the MuJoCo camera's vertical field of view.
 
 Conventions (DESIGN.md): SI units (degrees only in ``*_deg`` fields), world frame = robosuite's,
@@ -80,7 +82,8 @@ class PushProfile:
     raised-cosine ramp down over ``ramp_down_s``, then zero (the box slides to rest).
 
     Attributes:
-        rest_s: seconds of zero force at the start (the rod closes its standoff gap, the box rests).
+        rest_s: seconds at the start with the rod waiting where the approach left it (its standoff
+            behind the face); the box rests.
         ramp_up_s, cruise_s, ramp_down_s: seconds.
         distance_m: path length the peak force is calibrated to (distance from the box's start to
             its end position), metres.
@@ -361,6 +364,7 @@ class PushRecording:
         start_pose: (7,) the box's start pose, world frame.
         approach_steps: control steps of the approach before time 0.
         calibration: ``(f_peak, distance_m)`` of every calibration run.
+        tremor: the tremor's sines (:func:`tremor_parameters`).
     """
 
     times: np.ndarray
@@ -372,6 +376,7 @@ class PushRecording:
     start_pose: np.ndarray
     approach_steps: int
     calibration: list[tuple[float, float]]
+    tremor: dict[str, list[float]]
 
     @property
     def distance_m(self) -> float:
@@ -424,9 +429,13 @@ def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> Pus
         restore_snapshot(env, snapshot)
         forces = force_profile(times[:-1], profile, f_peak, tremor)
         qpos = [np.array(env.sim.data.qpos)]
-        for f in forces:
-            c, n, tangent = face_frame(env.box_pose, profile.push_axis, scene.box_size)
-            env.step(push_action(env, Push(float(f), c + offset * tangent, n), geometry))
+        for t, f in zip(times[:-1], forces):
+            if t < profile.rest_s:  # the rod waits behind the face (pushing at f = 0 would tap it)
+                action = hold_action(pre_contact)
+            else:
+                c, n, tangent = face_frame(env.box_pose, profile.push_axis, scene.box_size)
+                action = push_action(env, Push(float(f), c + offset * tangent, n), geometry)
+            env.step(action)
             qpos.append(np.array(env.sim.data.qpos))
         return np.array(qpos), forces
 
@@ -436,7 +445,12 @@ def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> Pus
         f_peak = float(profile.f_peak)
         qpos, forces = run(f_peak)
     else:
-        f_peak, qpos, forces = _calibrate(run, adr, profile.distance_m, calibration)
+        # First guesses: a few times the sliding friction (MuJoCo takes the larger coefficient).
+        mu = max(scene.box_friction[0], scene.table_friction[0])
+        friction_n = mu * scene.box_mass * 9.81
+        f_peak, qpos, forces = _calibrate(
+            run, adr, profile.distance_m, calibration, guesses=(2.5 * friction_n, 3.2 * friction_n)
+        )
     return PushRecording(
         times=times,
         qpos=qpos,
@@ -447,41 +461,56 @@ def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> Pus
         start_pose=start,
         approach_steps=len(waypoints),
         calibration=calibration,
+        tremor=tremor,
     )
 
 
-def _calibrate(run, adr: int, distance: float, log: list[tuple[float, float]], tol: float = 0.001, max_runs: int = 10):
-    """Secant search (kept inside a bracket once one is found) for the peak force whose push
-    travels ``distance`` metres. Returns ``(f_peak, qpos, forces)`` of the best run."""
+def _calibrate(
+    run,
+    adr: int,
+    distance: float,
+    log: list[tuple[float, float]],
+    guesses: tuple[float, float] = (8.0, 10.0),
+    tol: float = 0.005,
+    max_runs: int = 10,
+):
+    """Secant search for the peak force (newtons) whose push travels ``distance`` metres (within
+    ``tol``), kept inside the bracket of forces known to fall short / overshoot once there is one
+    (the travel is only roughly monotonic: contact chatter makes it jitter by millimetres).
+
+    ``run(f_peak)`` simulates the push and returns ``(qpos, forces)``; every run is appended to
+    ``log`` as ``(f_peak, travel)``. Returns ``(f_peak, qpos, forces)`` of the run closest to
+    ``distance``.
+    """
+
     def travelled(qpos: np.ndarray) -> float:
         return float(np.linalg.norm(qpos[-1, adr : adr + 2] - qpos[0, adr : adr + 2]))
 
-    best = None
-    lo, hi = (0.0, 0.0), None  # (force, distance) below / above the goal
-    f_a, f_b = 20.0, 30.0
-    d_a = None
+    best: tuple[float, np.ndarray, np.ndarray, float] | None = None
+    short, over = (0.0, 0.0), None  # largest force known to fall short, smallest known to overshoot
+    previous: tuple[float, float] | None = None
+    f = float(guesses[0])
     for k in range(max_runs):
-        f = f_a if k == 0 else f_b
         qpos, forces = run(f)
         d = travelled(qpos)
-        log.append((float(f), d))
+        log.append((f, d))
         if best is None or abs(d - distance) < abs(best[3] - distance):
             best = (f, qpos, forces, d)
         if abs(d - distance) <= tol:
             break
         if d < distance:
-            lo = max(lo, (f, d))
-        elif hi is None or f < hi[0]:
-            hi = (f, d)
-        if k == 0:
-            d_a = d
-            continue
-        # Secant through the last two runs, clamped into the bracket.
-        slope = (d - d_a) / (f - f_a) if f != f_a else 0.0
-        f_next = f + (distance - d) / slope if slope > 1e-6 else f * 1.5
-        if hi is not None and not lo[0] < f_next < hi[0]:
-            f_next = 0.5 * (lo[0] + hi[0])
-        f_a, d_a, f_b = f, d, float(np.clip(f_next, 1.0, 200.0))
+            short = max(short, (f, d))
+        elif over is None or f < over[0]:
+            over = (f, d)
+        if previous is None:
+            f_next = float(guesses[1])
+        else:
+            slope = (d - previous[1]) / (f - previous[0]) if f != previous[0] else 0.0
+            f_next = f + (distance - d) / slope if slope > 1e-6 else 1.5 * f
+            if over is not None and not short[0] < f_next < over[0]:
+                f_next = 0.5 * (short[0] + over[0])
+        previous = (f, d)
+        f = float(np.clip(f_next, 0.1, 200.0))
     assert best is not None
     return float(best[0]), best[1], best[2]
 
@@ -682,25 +711,27 @@ def make_synthetic_demo(
     rng = np.random.default_rng(config.seed)
     yaw_jitter = float(rng.uniform(-1.0, 1.0) * np.deg2rad(config.yaw_jitter_deg))
     env = make_render_env(config, start_pose(config, yaw_jitter))
-    lap("build_env")
-    recording = simulate_push(env, config, rng)
-    lap("simulate")
+    try:
+        lap("build_env")
+        recording = simulate_push(env, config, rng)
+        lap("simulate")
 
-    times = frame_times(config)
-    qpos_frames = interpolate_qpos(recording.times, recording.qpos, times, [env.box_qpos_adr + 3])
-    truth = qpos_frames[:, env.box_qpos_adr : env.box_qpos_adr + 7].copy()
-    cam = config.camera
-    visibility: list[tuple[int, float]] = []
-    with atomic_path(paths["video"]) as tmp:
-        frames = render_frames(env, qpos_frames, cam, visibility, every=visibility_every)
-        n = write_video(tmp, frames, cam.fps, (cam.width, cam.height))
-        worst = min(visibility, key=lambda v: v[1])
-        if worst[1] < MIN_TAG_VISIBLE:
-            raise InputError(
-                f"{paths['video']}: the tag is hidden or out of view in frame {worst[0]} "
-                f"({100 * worst[1]:.1f}% visible); move the camera"
-            )
-    env.close()
+        times = frame_times(config)
+        qpos_frames = interpolate_qpos(recording.times, recording.qpos, times, [env.box_qpos_adr + 3])
+        truth = qpos_frames[:, env.box_qpos_adr : env.box_qpos_adr + 7].copy()
+        cam = config.camera
+        visibility: list[tuple[int, float]] = []
+        with atomic_path(paths["video"]) as tmp:
+            frames = render_frames(env, qpos_frames, cam, visibility, every=visibility_every)
+            n = write_video(tmp, frames, cam.fps, (cam.width, cam.height))
+            worst = min(visibility, key=lambda v: v[1])
+            if worst[1] < MIN_TAG_VISIBLE:
+                raise InputError(
+                    f"{paths['video']}: the tag is hidden or out of view in frame {worst[0]} "
+                    f"({100 * worst[1]:.1f}% visible); move the camera"
+                )
+    finally:
+        env.close()
     lap("render")
 
     tag = config.hidden_scene.tags[0]
@@ -748,6 +779,7 @@ def make_synthetic_demo(
             "distance_travelled_m": recording.distance_m,
             "approach_steps": recording.approach_steps,
             "calibration_runs": [list(c) for c in recording.calibration],
+            "tremor": recording.tremor,
         },
         "camera": {
             **asdict(cam),

@@ -87,3 +87,78 @@ class SerialEvaluator:
         """(7,) box pose after one step of ``action`` from ``snapshot``."""
         self.restore(snapshot)
         return self.step(action, sync=False)
+
+    def set_dynamics(self, mass: float, friction: float) -> None:
+        """Set the search env's box mass (kg) and box/table sliding friction."""
+        from robosuite_push.search.identification import set_box_dynamics
+
+        set_box_dynamics(self.env, mass, friction)
+
+    def close(self) -> None:
+        """Nothing to release (the parallel evaluator's workers have threads)."""
+
+
+class ParallelEvaluator:
+    """Splits each batch of candidates among persistent workers, one search env each.
+
+    Workers are threads: the compiled control step releases the GIL, so two search envs step
+    at the same time on two cores, with no copies of snapshots between processes. Each worker's
+    env is built once for the whole run. Candidates are split in order and their results joined
+    in order, and every candidate starts from the same snapshot, so the results are those of
+    :class:`SerialEvaluator`, bit for bit.
+
+    Args:
+        make_search: builds one search env (called once per worker).
+        workers: number of workers (≥ 1).
+        geometry, w_l, horizon, fast: as :class:`SerialEvaluator`.
+    """
+
+    def __init__(self, make_search, workers: int, geometry: PushGeometry, w_l: float, horizon: int = 1,
+                 fast: bool = True) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.workers = [SerialEvaluator(make_search(), geometry, w_l, horizon, fast) for _ in range(workers)]
+        self.geometry, self.horizon = geometry, horizon
+        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="search")
+
+    @property
+    def env(self):
+        """Worker 0's search env (for reading the model; all workers' models are kept equal)."""
+        return self.workers[0].env
+
+    @property
+    def evaluations(self) -> int:
+        return sum(w.evaluations for w in self.workers)
+
+    def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
+        """As :meth:`SerialEvaluator.evaluate`, the batch split among the workers."""
+        chunks = np.array_split(np.arange(len(pushes)), len(self.workers))
+        jobs = [self._pool.submit(w.evaluate, snapshot, [pushes[i] for i in idx], targets)
+                for w, idx in zip(self.workers, chunks) if len(idx)]
+        parts = [job.result() for job in jobs]
+        return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
+
+    def restore(self, snapshot: Snapshot) -> None:
+        self.workers[0].restore(snapshot)
+
+    def step(self, action: np.ndarray, sync: bool = True) -> np.ndarray:
+        return self.workers[0].step(action, sync)
+
+    def predict(self, snapshot: Snapshot, action: np.ndarray) -> np.ndarray:
+        return self.workers[0].predict(snapshot, action)
+
+    def set_dynamics(self, mass: float, friction: float) -> None:
+        for w in self.workers:
+            w.set_dynamics(mass, friction)
+
+    def close(self) -> None:
+        """Stop the worker threads."""
+        self._pool.shutdown(wait=True)
+
+
+def make_evaluator(make_search, workers: int, geometry: PushGeometry, w_l: float, horizon: int = 1,
+                   fast: bool = True):
+    """A :class:`SerialEvaluator` for one worker, else a :class:`ParallelEvaluator`."""
+    if workers <= 1:
+        return SerialEvaluator(make_search(), geometry, w_l, horizon, fast)
+    return ParallelEvaluator(make_search, workers, geometry, w_l, horizon, fast)

@@ -82,7 +82,7 @@ class OnlineIdentifier:
     def apply(self, log_factors: np.ndarray | None = None) -> None:
         """Write the current (or the given) estimate into the search env's model."""
         log = self._log if log_factors is None else log_factors
-        set_box_dynamics(self.evaluator.env, self.nominal_mass * np.exp(log[0]), self.nominal_friction * np.exp(log[1]))
+        self.evaluator.set_dynamics(self.nominal_mass * np.exp(log[0]), self.nominal_friction * np.exp(log[1]))
 
     def record(self, snapshot: Snapshot, action: np.ndarray, observed: np.ndarray) -> None:
         """Keep an executed step; refit every ``config.every`` steps."""

@@ -8,6 +8,7 @@ from robosuite_push.vision.camera import SUPPORTED_TAG_FAMILIES, CameraIntrinsic
 from robosuite_push.vision.detect import (
     OPENCV_TO_APRILTAG,
     TagTrack,
+    TagTracker,
     detect_tag,
     file_sha256,
     make_detector,
@@ -32,6 +33,7 @@ __all__ = [
     "load_camera",
     "OPENCV_TO_APRILTAG",
     "TagTrack",
+    "TagTracker",
     "detect_tag",
     "file_sha256",
     "make_detector",

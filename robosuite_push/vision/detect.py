@@ -139,6 +139,45 @@ def _pick(corners, ids, tag_id: int, prev_centre: np.ndarray | None) -> np.ndarr
     return cands[k]
 
 
+class TagTracker:
+    """Finds one tag's corners frame after frame, searching near the last detection first.
+
+    Args:
+        tag_id: the tag to find (others are ignored).
+
+    ``find(gray)`` takes a (H, W) uint8 frame and returns the tag's (4, 2) corners in pixels
+    (OpenCV's order) or None. A window around the previous frame's corners (with a margin of
+    half the tag's size, its origin on the 8-pixel grid so AprilTag's thresholding tiles fall as
+    on the whole frame) is searched first; the whole frame when that fails.
+    """
+
+    def __init__(self, tag_id: int) -> None:
+        self.tag_id = int(tag_id)
+        self.detector = make_detector()
+        self.prev: np.ndarray | None = None
+
+    def find(self, gray: np.ndarray) -> np.ndarray | None:
+        prev, quad = self.prev, None
+        h, w = gray.shape[:2]
+        if prev is not None:
+            lo, hi = prev.min(axis=0), prev.max(axis=0)
+            margin = 0.5 * float((hi - lo).max()) + 8.0
+            x0 = max(0, int((lo[0] - margin) // _ROI_GRID) * _ROI_GRID)
+            y0 = max(0, int((lo[1] - margin) // _ROI_GRID) * _ROI_GRID)
+            x1 = min(w, int(math.ceil(hi[0] + margin)))
+            y1 = min(h, int(math.ceil(hi[1] + margin)))
+            if x1 - x0 > 16 and y1 - y0 > 16:
+                corners, ids, _ = self.detector.detectMarkers(gray[y0:y1, x0:x1])
+                quad = _pick(corners, ids, self.tag_id, prev.mean(axis=0) - (x0, y0))
+                if quad is not None:
+                    quad = quad + np.array([x0, y0], dtype=quad.dtype)
+        if quad is None:
+            corners, ids, _ = self.detector.detectMarkers(gray)
+            quad = _pick(corners, ids, self.tag_id, None if prev is None else prev.mean(axis=0))
+        self.prev = quad
+        return quad
+
+
 def _open_video(path: Path) -> cv2.VideoCapture:
     # A file that is not a video makes FFmpeg and OpenCV print their own complaints to stderr;
     # we report it in one line ourselves, so keep theirs quiet while opening.
@@ -208,34 +247,15 @@ def detect_tag(
                 f"{camera.width}x{camera.height}"
             )
 
-        detector = make_detector()
+        tracker = TagTracker(tag_id)
         gray = np.empty((h, w), dtype=np.uint8)
         found: list[tuple[int, np.ndarray]] = []  # (frame index, (4, 2) corners)
-        prev: np.ndarray | None = None
         index = 0
         while ok:
             cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY, dst=gray)
-            quad = None
-            if prev is not None:
-                # Search a grid-aligned window around the previous detection first.
-                lo = prev.min(axis=0)
-                hi = prev.max(axis=0)
-                margin = 0.5 * float((hi - lo).max()) + 8.0
-                x0 = max(0, int((lo[0] - margin) // _ROI_GRID) * _ROI_GRID)
-                y0 = max(0, int((lo[1] - margin) // _ROI_GRID) * _ROI_GRID)
-                x1 = min(w, int(math.ceil(hi[0] + margin)))
-                y1 = min(h, int(math.ceil(hi[1] + margin)))
-                if x1 - x0 > 16 and y1 - y0 > 16:
-                    corners, ids, _ = detector.detectMarkers(gray[y0:y1, x0:x1])
-                    quad = _pick(corners, ids, tag_id, prev.mean(axis=0) - (x0, y0))
-                    if quad is not None:
-                        quad = quad + np.array([x0, y0], dtype=quad.dtype)
-            if quad is None:
-                corners, ids, _ = detector.detectMarkers(gray)
-                quad = _pick(corners, ids, tag_id, None if prev is None else prev.mean(axis=0))
+            quad = tracker.find(gray)
             if quad is not None:
                 found.append((index, quad))
-            prev = quad
             index += 1
             ok, frame = cap.read(frame)
         n_frames = index

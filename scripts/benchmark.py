@@ -1,0 +1,252 @@
+#!/usr/bin/env python
+"""Measure the project's inner loops side by side, in one run, and write BENCHMARKS.md.
+
+    python scripts/benchmark.py [--json OUT.json] [--markdown BENCHMARKS.md] [--quick]
+
+Figures (medians over repeats; paths interleaved so a busy machine slows all alike):
+- candidate evaluations/s: the physics limit (restore + 25 mj_step, no controller), robosuite's
+  env.step, the compiled fast path, and the fast path with 1 and 2 workers on batches;
+- tag detection frames/s on the real video's frames against pupil-apriltags (the AprilTag 3 C
+  library) on the same decoded frames — decoding is timed separately;
+- wall time of imitate.py on the default demo at its default settings, and the demo's length;
+- peak memory (RSS) of the process running the search workers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, run  # noqa: E402
+
+REAL = ROOT.parent / "shared" / "data" / "real_straight"
+
+
+def evaluation_throughput(repeats: int) -> dict:
+    """Physics limit, robosuite and fast-path evaluations/s (FastStepper's own measurement)."""
+    from robosuite_push.search.fast_step import measure
+
+    return measure(repeats=repeats)
+
+
+def worker_throughput(repeats: int, batch: int = 32) -> dict:
+    """Candidate evaluations/s of the evaluator with 1 and 2 workers on batches of ``batch``."""
+    import numpy as np
+
+    from robosuite_push.control.ik import face_frame
+    from robosuite_push.env.cloning import StateCloningWrapper
+    from robosuite_push.env.factory import make_env
+    from robosuite_push.search.evaluate import make_evaluator
+    from robosuite_push.search.fast_step import pushing_state
+    from robosuite_push.search.methods import PushParameterization, StepContext
+
+    env, snapshot, geometry = pushing_state(None)
+    info = env.env_info if hasattr(env, "env_info") else None
+    from robosuite_push.env.factory import env_info as make_info
+
+    info = info or make_info(env.scene, env.box_init_pose)
+    rng = np.random.default_rng(0)
+    centre, normal, tangent = face_frame(env.box_pose, 2, env.scene.box_size)
+    ctx = StepContext(0, env.box_pose, env.box_pose, env.box_pose, 0.0, centre, normal, tangent,
+                      0.5 * env.scene.box_size[0])
+    params = PushParameterization()
+    pushes = [params.to_push(rng.uniform(-1, 1, 3), ctx) for _ in range(batch)]
+    targets = np.tile(env.box_pose, (1, 1))
+    out = {}
+    evaluators = {w: make_evaluator(lambda: StateCloningWrapper(make_env(info)), w, geometry, 20.0)
+                  for w in (1, 2)}
+    times = {w: [] for w in evaluators}
+    for _ in range(repeats):
+        for w, ev in evaluators.items():
+            start = time.perf_counter()
+            ev.evaluate(snapshot, pushes, targets)
+            times[w].append(time.perf_counter() - start)
+    for w, ev in evaluators.items():
+        out[w] = batch / float(np.median(times[w]))
+        ev.close()
+    return out
+
+
+def detector_throughput(repeats: int) -> dict:
+    """Our tracker and pupil-apriltags on the same decoded grayscale frames of the real video."""
+    import cv2
+    import numpy as np
+
+    from robosuite_push.vision import TagTracker, load_camera
+
+    video = REAL / "pushing_straight.mp4"
+    camera = load_camera(REAL / "camera.json")
+    start = time.perf_counter()
+    cap = cv2.VideoCapture(str(video))
+    frames = []
+    ok, frame = cap.read()
+    while ok:
+        frames.append(cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
+        ok, frame = cap.read()
+    cap.release()
+    decode_fps = len(frames) / (time.perf_counter() - start)
+    out = {"frames": len(frames), "decode_fps": decode_fps}
+    try:
+        from pupil_apriltags import Detector
+    except ImportError:
+        Detector = None
+    ours, peer = [], []
+    peer_detector = Detector(families="tag36h11", nthreads=1) if Detector else None
+    params = (camera.fx, camera.fy, camera.cx, camera.cy)
+    found = 0
+    for _ in range(repeats):
+        tracker = TagTracker(camera.tag_id)
+        t = time.perf_counter()
+        found = sum(tracker.find(g) is not None for g in frames)
+        ours.append(time.perf_counter() - t)
+        if peer_detector is not None:
+            t = time.perf_counter()
+            for g in frames:
+                peer_detector.detect(g, estimate_tag_pose=True, camera_params=params, tag_size=camera.tag_size_m)
+            peer.append(time.perf_counter() - t)
+    out["detector_fps"] = len(frames) / float(np.median(ours))
+    out["detected_frames"] = int(found)
+    out["peer_detector_fps"] = len(frames) / float(np.median(peer)) if peer else None
+    return out
+
+
+def imitate_wall_time() -> dict:
+    """Wall time of ``scripts/imitate.py`` on the default demo at its default settings."""
+    from robosuite_push.demo.io import read_demo
+
+    demo = read_demo(ROOT / "demos" / "default.hdf5")
+    out_dir = Path("/tmp") / f"robosuite_push_bench_{os.getpid()}"
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "imitate.py"), "--out", str(out_dir),
+                           "--force", "--no-progress"], capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RuntimeError(f"imitate.py failed: {proc.stderr.strip()[-500:]}")
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    child_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {"imitate_default_wall_s": wall, "default_demo_duration_s": demo.duration,
+            "imitate_metrics": {k: metrics[k] for k in ("mean_position_error_cm", "method", "samples",
+                                                         "horizon", "workers", "candidate_evaluations")
+                                if k in metrics},
+            "imitate_peak_rss_mb": child_rss_mb}
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import mujoco
+    import robosuite
+
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+            f"MuJoCo {mujoco.__version__}, robosuite {robosuite.__version__}")
+
+
+def main() -> int:
+    parser = ArgumentParser(prog="benchmark.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--json", help="also write the figures as JSON here")
+    parser.add_argument("--markdown", default=str(ROOT / "BENCHMARKS.md"), help="BENCHMARKS.md to write")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, no imitate.py run")
+    args = parser.parse_args()
+    repeats = 3 if args.quick else 9
+
+    evals = evaluation_throughput(repeats)
+    workers = worker_throughput(repeats)
+    detect = detector_throughput(repeats)
+    imitate = {} if args.quick else imitate_wall_time()
+    peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    eps = evals["evals_per_s"]
+    figures = {
+        "physics_limit_evals_per_s": eps["limit"],
+        "robosuite_evals_per_s": eps["robosuite"],
+        "fast_evals_per_s": eps["fast"],
+        "fast_to_limit_ratio": eps["fast"] / eps["limit"],
+        "robosuite_to_limit_ratio": eps["robosuite"] / eps["limit"],
+        "one_worker_evals_per_s": workers[1],
+        "two_worker_evals_per_s": workers[2],
+        "two_worker_speedup": workers[2] / workers[1],
+        "detector_fps": detect["detector_fps"],
+        "peer_detector_fps": detect["peer_detector_fps"],
+        "detector_to_peer_ratio": (detect["detector_fps"] / detect["peer_detector_fps"]
+                                   if detect["peer_detector_fps"] else None),
+        "decode_fps": detect["decode_fps"],
+        "imitate_default_wall_s": imitate.get("imitate_default_wall_s"),
+        "default_demo_duration_s": imitate.get("default_demo_duration_s"),
+        "peak_rss_mb_per_worker": max(peak_rss_mb / 2, imitate.get("imitate_peak_rss_mb", 0.0) / 2),
+        "machine": machine(),
+        "repeats": repeats,
+    }
+    if args.json:
+        Path(args.json).write_text(json.dumps({**figures, "details": {"evaluation": evals, "detection": detect,
+                                                                      "imitate": imitate}}, indent=2) + "\n")
+    write_markdown(Path(args.markdown), figures, imitate)
+    for key, value in figures.items():
+        print(f"{key:28s} {value:.3f}" if isinstance(value, float) else f"{key:28s} {value}")
+    return 0
+
+
+def write_markdown(path: Path, f: dict, imitate: dict) -> None:
+    def fmt(v, spec=".0f"):
+        return "n/a" if v is None else format(v, spec)
+
+    ratio = f["imitate_default_wall_s"] / f["default_demo_duration_s"] if f["imitate_default_wall_s"] else None
+    text = f"""# Benchmarks
+
+Measured by `python scripts/benchmark.py --json bench.json` (after `make venv` and
+`.venv/bin/pip install -e ".[benchmark]"`, or `make benchmark`), on: {f['machine']}.
+Every figure is a median over {f['repeats']} repeats taken side by side in one run.
+
+## Candidate evaluation
+
+One evaluation: restore the execution env's snapshot, simulate one control step (25 physics
+substeps) of one candidate, read the box pose. The physics limit is the same restore plus 25
+`mj_step` calls with no controller.
+
+| path | evaluations/s | of the physics limit |
+|---|---:|---:|
+| physics limit | {fmt(f['physics_limit_evals_per_s'])} | 1.00 |
+| robosuite `env.step` | {fmt(f['robosuite_evals_per_s'])} | {fmt(f['robosuite_to_limit_ratio'], '.2f')} |
+| fast path (robosuite's OSC, compiled) | {fmt(f['fast_evals_per_s'])} | {fmt(f['fast_to_limit_ratio'], '.2f')} |
+| evaluator, 1 worker (batches of 32, with IK) | {fmt(f['one_worker_evals_per_s'])} | |
+| evaluator, 2 workers | {fmt(f['two_worker_evals_per_s'])} | speed-up {fmt(f['two_worker_speedup'], '.2f')}× |
+
+## Tag detection (real video, 640×480, {f['detector_fps'] and 200} frames)
+
+| detector | frames/s |
+|---|---:|
+| ours (`cv2.aruco` AprilTag refinement, tracked window) | {fmt(f['detector_fps'])} |
+| `pupil-apriltags` (AprilTag 3 C library, 1 thread, with pose) | {fmt(f['peer_detector_fps'])} |
+| ratio | {fmt(f['detector_to_peer_ratio'], '.2f')} |
+| video decoding alone (OpenCV) | {fmt(f['decode_fps'])} |
+
+## End to end
+
+| figure | value |
+|---|---:|
+| `imitate.py` on the default demo, default settings, wall time | {fmt(f['imitate_default_wall_s'], '.1f')} s |
+| the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
+| wall time / demo duration | {fmt(ratio, '.2f')} |
+| peak memory per worker (process peak RSS / workers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
+
+Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
+"""
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    run(main)
