@@ -33,7 +33,10 @@ def main() -> int:
     parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
     parser.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (30)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="control steps each candidate is scored over (1)")
+    parser.add_argument("--steer-gain", type=float, default=0.0, help="turn orientation targets towards the path, rad/m (0)")
+    parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3, m per unit (100)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
+    parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs (1; same results)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")
     parser.add_argument("--gap", default="default", help="sim-to-real gap: default (±30%%), strong (±50%%), none")
     parser.add_argument("--out", default=None, help="output folder (default: out/<demo>_<method>_s<seed>)")
@@ -42,67 +45,33 @@ def main() -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
 
-    from robosuite_push.config import GapConfig
-    from robosuite_push.demo.io import read_demo, write_demo
-    from robosuite_push.errors import InputError
-    from robosuite_push.imitation import ImitationConfig, config_dict, imitate
-    from robosuite_push.outputs.files import write_json
-    from robosuite_push.outputs.plots import plot_trajectory
-    from robosuite_push.outputs.result import result_demo
-    from robosuite_push.search.identification import IdentificationConfig
-    from robosuite_push.search.methods import ConstantPush, make_method
+    from robosuite_push.run import JobSettings, run_job
 
-    gap = GapConfig.named(args.gap)
+    settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
+                           horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, identify=args.identify,
+                           workers=args.workers, baseline=args.baseline)
     demo_path = Path(args.demo)
     out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"
-    outputs = [out / "result.hdf5", out / "metrics.json", out / "trajectory.png"]
-    if not args.force and any(p.exists() for p in outputs):
-        raise InputError(f"{out}: already holds results (use --force to overwrite)")
-    if not out.parent.is_dir() and out.parent != ROOT / "out":
-        raise InputError(f"{out}: folder {out.parent} does not exist")
-    demo = read_demo(demo_path)
+    if not args.out:
+        out.parent.mkdir(exist_ok=True)
+    metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress)
 
-    config = ImitationConfig(seed=args.seed, gap=gap, horizon=args.horizon,
-                             identification=IdentificationConfig() if args.identify else None)
-    method = make_method(args.method, args.samples)
-    result = imitate(demo.env_info, demo.target_poses, method, config, progress=not args.no_progress)
-    runs = {args.method: result}
-    if args.baseline and args.method != "baseline":
-        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(),
-                                   ImitationConfig(seed=args.seed, gap=gap), progress=not args.no_progress)
-
-    from robosuite_push.env.factory import make_env
-
-    model_file = make_env(demo.env_info).sim.model.get_xml()
-    metrics = dict(result.metrics)
-    metrics.update(method=args.method, samples=method.samples, seed=args.seed, demo=str(demo_path),
-                   gap=args.gap, horizon=args.horizon)
-    if "baseline" in runs and args.method != "baseline":
-        metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
-
-    out.mkdir(parents=True, exist_ok=True)
-    write_demo(outputs[0], result_demo(demo, result, config_dict(method, config), model_file))
-    write_json(outputs[1], metrics)
-    plot_trajectory(outputs[2], demo.target_times, demo.target_poses,
-                    {name: r.achieved for name, r in runs.items()},
-                    title=f"{demo_path.name}: {args.method}, seed {args.seed}, gap {args.gap}")
-
-    rows = [(name, r.metrics) for name, r in runs.items()]
     print(f"{'method':<10} {'pos err (cm)':>12} {'quat diff':>10} {'yaw err (deg)':>13} {'final (cm)':>10}"
           f" {'evals':>7} {'time (s)':>8}")
-    for name, m in rows:
+    for name, r in runs.items():
+        m = r.metrics
         print(f"{name:<10} {m['mean_position_error_cm']:12.3f} {m['mean_quaternion_difference']:10.5f}"
               f" {m['mean_yaw_error_deg']:13.3f} {m['final_position_error_cm']:10.3f}"
               f" {m['candidate_evaluations']:7d} {m['wall_time_s']:8.1f}")
-    if "identification" in result.metrics:
-        ident = result.metrics["identification"]
+    if "identification" in metrics:
+        ident = metrics["identification"]
         est, true = ident["estimated"], ident["true"]
         print(f"identified: mass {est['box_mass']:.3f} kg (true {true['box_mass']:.3f}), friction "
               f"{est['contact_friction']:.3f} (true {true['contact_friction']:.3f}), friction force "
               f"{est['friction_force_n']:.2f} N (true {true['friction_force_n']:.2f}); one-step prediction error, "
               f"2nd half: {ident['prediction_error_mm']['second_half']:.2f} mm "
               f"(nominal model {ident['nominal_prediction_error_mm']['second_half']:.2f} mm)")
-    f = result.execution_dynamics["factors"]
+    f = metrics["execution_dynamics"]["factors"]
     print(f"execution dynamics (seed {args.seed}): box mass x{f['box_mass']:.3f}, box friction "
           f"x{f['box_friction']:.3f}, table friction x{f['table_friction']:.3f}")
     print(f"wrote {out}/result.hdf5, metrics.json, trajectory.png")

@@ -1,0 +1,117 @@
+"""One imitation job, as ``scripts/imitate.py`` runs it: read a demo, imitate it, write the
+result folder. Batch tools call :func:`run_job` directly.
+
+A job's folder gets ``result.hdf5`` (the executed run as a replayable robosuite-style demo),
+``metrics.json`` and ``trajectory.png``; each is written whole or not at all, and the folder
+only once the run has finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from robosuite_push.config import GapConfig
+from robosuite_push.demo.io import read_demo, write_demo
+from robosuite_push.errors import InputError
+from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
+from robosuite_push.outputs.files import write_json
+from robosuite_push.outputs.plots import plot_trajectory
+from robosuite_push.outputs.result import result_demo
+from robosuite_push.search.identification import IdentificationConfig
+from robosuite_push.search.methods import METHODS, ConstantPush, make_method
+
+OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
+
+
+@dataclass(frozen=True)
+class JobSettings:
+    """Everything that decides a job's result besides the demo.
+
+    Attributes:
+        method: ``paper``, ``cem``, ``cma`` or ``baseline``.
+        samples: candidate evaluations per step (``None``: the method's default).
+        seed: seeds the execution env's dynamics and the search.
+        gap: ``default``, ``strong`` or ``none``.
+        horizon: control steps each candidate is scored over.
+        steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
+        w_l: orientation weight of eq. 3.
+        identify: fit the box's mass and friction online.
+        workers: parallel search envs (results do not depend on it).
+        baseline: also run the baseline for comparison.
+    """
+
+    method: str = "paper"
+    samples: int | None = None
+    seed: int = 0
+    gap: str = "default"
+    horizon: int = 1
+    steer_gain: float = 0.0
+    w_l: float = 100.0
+    identify: bool = False
+    workers: int = 1
+    baseline: bool = False
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHODS)})")
+        if self.samples is not None and self.samples < 1:
+            raise InputError(f"--samples: must be at least 1, got {self.samples}")
+        if self.horizon < 1 or self.workers < 1:
+            raise InputError("--horizon and --workers must be at least 1")
+        GapConfig.named(self.gap)
+
+    def imitation_config(self) -> ImitationConfig:
+        return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
+                               steer_gain=self.steer_gain, workers=self.workers,
+                               identification=IdentificationConfig() if self.identify else None)
+
+
+def check_output(out: Path, force: bool) -> None:
+    """Raise :class:`InputError` if ``out`` cannot take a result (holds one, or no parent)."""
+    if not force and any((out / name).exists() for name in OUTPUT_FILES):
+        raise InputError(f"{out}: already holds results (use --force to overwrite)")
+    parent = out.parent
+    if not parent.is_dir() and not out.is_dir():
+        raise InputError(f"{out}: folder {parent} does not exist")
+
+
+def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
+            progress: bool = False) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
+    """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
+
+    Returns:
+        the metrics written to ``metrics.json``, and the runs by method name.
+    """
+    demo_path, out = Path(demo_path), Path(out)
+    check_output(out, force)
+    demo = read_demo(demo_path)
+    config = settings.imitation_config()
+    method = make_method(settings.method, settings.samples)
+    result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress)
+    runs = {settings.method: result}
+    if settings.baseline and settings.method != "baseline":
+        baseline_config = dataclasses.replace(config, horizon=1, steer_gain=0.0, identification=None)
+        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), baseline_config,
+                                   progress=progress)
+
+    from robosuite_push.env.factory import make_env
+
+    model_file = make_env(demo.env_info).sim.model.get_xml()
+    metrics = dict(result.metrics)
+    metrics.update(method=settings.method, samples=method.samples, seed=settings.seed, demo=str(demo_path),
+                   settings=dataclasses.asdict(settings))
+    if "baseline" in runs and settings.method != "baseline":
+        metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_demo(out / "result.hdf5", result_demo(demo, result, {**config_dict(method, config),
+                                                                "settings": dataclasses.asdict(settings)},
+                                                model_file))
+    write_json(out / "metrics.json", metrics)
+    plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
+                    {name: r.achieved for name, r in runs.items()},
+                    title=f"{demo_path.name}: {settings.method}, seed {settings.seed}, gap {settings.gap}")
+    return metrics, runs
