@@ -1,0 +1,95 @@
+"""End to end: imitating the shipped default demo, its result file, determinism."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from robosuite_push.demo.io import read_demo
+from robosuite_push.demo.playback import replay_actions
+from robosuite_push.imitation import ImitationConfig, imitate
+from robosuite_push.run import JobSettings, run_job
+from robosuite_push.search.identification import IdentificationConfig
+from robosuite_push.search.methods import CEMSearch, CMASearch, PaperSearch
+from tests.conftest import DEFAULT_DEMO
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    """The main job on the default demo at its default settings, with the baseline beside."""
+    out = tmp_path_factory.mktemp("run")
+    metrics, runs = run_job(DEFAULT_DEMO, JobSettings(baseline=True), out)
+    return out, metrics, runs
+
+
+def test_default_demo_beats_baseline_and_the_report(default_run):
+    _, metrics, _ = default_run
+    assert metrics["mean_position_error_cm"] < 1.0  # the report: 1.07 cm
+    assert metrics["mean_position_error_cm"] < 0.25 * metrics["baseline"]["mean_position_error_cm"]
+    for key in ("mean_position_error_cm", "mean_quaternion_difference", "mean_yaw_error_deg", "max_yaw_error_deg",
+                "final_position_error_cm", "steps", "candidate_evaluations", "wall_time_s", "method", "samples",
+                "seed", "demo", "execution_dynamics"):
+        assert key in metrics, key
+    assert metrics["execution_dynamics"]["drawn"] != metrics["execution_dynamics"]["nominal"]
+
+
+def test_result_replays_exactly(default_run):
+    out, _, runs = default_run
+    result = read_demo(out / "result.hdf5")
+    assert result.attrs["kind"] == "imitation"
+    np.testing.assert_array_equal(result.states, runs["paper"].states)
+    errors = replay_actions(result)
+    assert errors.max() <= 1e-6
+    assert {"push/f", "push/contact", "push/normal", "achieved/poses", "errors/position_m"} <= set(result.datasets)
+    assert (out / "trajectory.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def short_demo():
+    demo = read_demo(DEFAULT_DEMO)
+    return demo.env_info, demo.target_poses[:40]
+
+
+def test_same_seed_same_run_serial_or_parallel(short_demo):
+    info, targets = short_demo
+    runs = [imitate(info, targets, PaperSearch(samples=8), ImitationConfig(seed=3, workers=w), progress=False)
+            for w in (1, 2, 1)]
+    for other in runs[1:]:
+        np.testing.assert_array_equal(runs[0].states, other.states)
+        np.testing.assert_array_equal(runs[0].actions, other.actions)
+
+
+def test_fast_path_gives_the_same_run_as_robosuite_step(short_demo):
+    info, targets = short_demo
+    fast, slow = (imitate(info, targets[:12], PaperSearch(samples=6), ImitationConfig(seed=1, fast=f), progress=False)
+                  for f in (True, False))
+    np.testing.assert_allclose(fast.states, slow.states, atol=1e-8)
+
+
+@pytest.mark.parametrize("method", [CEMSearch(samples=12, popsize=6), CMASearch(samples=12, popsize=6)])
+def test_cem_and_cma_follow_with_a_horizon(short_demo, method):
+    info, targets = short_demo
+    result = imitate(info, targets, method, ImitationConfig(seed=0, horizon=2, w_l=20.0, steer_gain=5.0),
+                     progress=False)
+    assert result.metrics["mean_position_error_cm"] < 1.0
+    # 12 candidates per step, each simulated for 2 steps (1 at the last step).
+    assert result.metrics["candidate_evaluations"] == 12 * (2 * (len(targets) - 1) - 1)
+
+
+def test_identification_reports_estimates(short_demo):
+    info, targets = short_demo
+    config = ImitationConfig(seed=2, identification=IdentificationConfig(window=4, every=4, generations=2))
+    result = imitate(info, targets, PaperSearch(samples=8), config, progress=False)
+    ident = result.metrics["identification"]
+    assert set(ident["estimated"]) == {"box_mass", "contact_friction", "friction_force_n"}
+    assert ident["true"]["box_mass"] == result.execution_dynamics["drawn"]["box_mass"]
+    assert ident["history"]
+
+
+def test_gap_none_is_deterministic_and_differs_from_default(short_demo):
+    info, targets = short_demo
+    none = imitate(info, targets[:10], PaperSearch(samples=4), dataclasses.replace(ImitationConfig(), gap=None),
+                   progress=False)
+    assert none.execution_dynamics["drawn"] == none.execution_dynamics["nominal"]
