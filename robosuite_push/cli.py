@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from typing import Callable, NoReturn
 
@@ -31,9 +32,15 @@ def positive_int(text: str) -> int:
     return value
 
 
+def _interrupt(signum, frame) -> NoReturn:
+    raise KeyboardInterrupt
+
+
 def run(main: Callable[[], int | None]) -> NoReturn:
     """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # SIGTERM (a scheduler stopping the job) ends the run the way Ctrl-C does.
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         status = main()
     except InputError as err:

@@ -17,8 +17,13 @@ first state.
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+import pickle
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -26,12 +31,14 @@ from tqdm import tqdm
 
 from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
-from robosuite_push.env.cloning import StateCloningWrapper
+from robosuite_push.env.cloning import Snapshot, StateCloningWrapper
 from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.env.pusher import ROD_RADIUS
+from robosuite_push.errors import InputError
 from robosuite_push.metrics import summary
-from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
+from robosuite_push.outputs.files import atomic_path
+from robosuite_push.search.evaluate import SerialEvaluator, fault, make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
 from robosuite_push.search.methods import Method, StepContext
 
@@ -103,6 +110,15 @@ class ImitationResult:
     metrics: dict[str, Any]
 
 
+class SimulationFault(RuntimeError):
+    """The execution env went somewhere it should not (box tipped, off the table, NaN), or no
+    candidate could be simulated safely. ``step`` says where the run stopped."""
+
+    def __init__(self, message: str, step: int) -> None:
+        super().__init__(message)
+        self.step = step
+
+
 def dominant_push_axis(target_poses: np.ndarray) -> int:
     """Signed box axis (``±1`` = ±x, ``±2`` = ±y) closest to the net displacement of the
     target trajectory, expressed in the box's initial frame."""
@@ -114,6 +130,54 @@ def dominant_push_axis(target_poses: np.ndarray) -> int:
     return int(np.sign(d[axis]) or 1) * (axis + 1)
 
 
+@dataclass
+class _Progress:
+    """The part of a run a checkpoint keeps: enough to continue it exactly.
+
+    ``step`` is the next push to choose and ``snapshot`` the execution env's state before it;
+    the arrays hold the pushes done so far (one row per push).
+    """
+
+    fingerprint: str
+    step: int
+    snapshot: Snapshot
+    rng: np.random.Generator
+    method_state: dict[str, Any]
+    identifier_state: dict[str, Any] | None
+    states: list[np.ndarray]
+    actions: list[np.ndarray]
+    approach_steps: int
+    arrays: dict[str, np.ndarray]
+    evaluations: int
+    rejected: dict[str, int]
+    elapsed: float
+
+
+def _fingerprint(env_info: dict[str, Any], target_poses: np.ndarray, method: Method, config: ImitationConfig) -> str:
+    """What a checkpoint must have been made with to be resumed (demo, method, config)."""
+    h = hashlib.sha256(json.dumps(env_info, sort_keys=True).encode())
+    h.update(np.ascontiguousarray(target_poses).tobytes())
+    h.update(repr((method.name, _method_state(method), dataclasses.replace(config, workers=1))).encode())
+    return h.hexdigest()
+
+
+def _method_state(method: Method) -> dict[str, Any]:
+    """A method's configuration and what it carries between steps (warm start, calibration)."""
+    return {k: v for k, v in vars(method).items() if not k.startswith("_") or k == "_x_prev"}
+
+
+def load_checkpoint(path: Path) -> _Progress:
+    """Read a checkpoint written by :func:`imitate` (raises InputError if unreadable)."""
+    try:
+        with open(path, "rb") as f:
+            progress = pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
+        raise InputError(f"{path}: unreadable checkpoint ({err.__class__.__name__})") from None
+    if not isinstance(progress, _Progress):
+        raise InputError(f"{path}: not a robosuite_push checkpoint")
+    return progress
+
+
 def imitate(
     env_info: dict[str, Any],
     target_poses: np.ndarray,
@@ -121,6 +185,8 @@ def imitate(
     config: ImitationConfig = ImitationConfig(),
     progress: bool = True,
     on_step: Callable[[int], None] | None = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
 ) -> ImitationResult:
     """Imitate ``target_poses`` (T, 7) with ``method``; see the module docstring.
 
@@ -131,6 +197,9 @@ def imitate(
         config: seed, gap, objective weight, horizon, identification.
         progress: show a tqdm progress bar.
         on_step: called with the step index after each executed push.
+        checkpoint: file to write the run's progress to after every executed push (atomically).
+        resume: continue from ``checkpoint`` if it exists (made with the same demo, method and
+            configuration): the result is the one an uninterrupted run gives, state for state.
     """
     start = time.perf_counter()
     target_poses = np.asarray(target_poses, dtype=float)
@@ -139,7 +208,9 @@ def imitate(
     push_axis = config.push_axis or dominant_push_axis(target_poses)
     face_axis = abs(push_axis) - 1
     face_half_width = 0.5 * float(scene.box_size[1 - face_axis])
-    rng = np.random.default_rng(config.seed)
+    table_half, table_xy = 0.5 * np.asarray(scene.table_full_size[:2]), np.asarray(scene.table_offset[:2])
+    fingerprint = _fingerprint(env_info, target_poses, method, config)
+    checkpoint = Path(checkpoint) if checkpoint is not None else None
 
     execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
@@ -149,42 +220,31 @@ def imitate(
     if config.identification is not None:
         identifier = OnlineIdentifier(evaluator, read_dynamics(evaluator.env), config.identification, config.seed)
 
-    states: list[np.ndarray] = []
-    actions: list[np.ndarray] = []
-
-    def execute(action: np.ndarray) -> None:
-        states.append(exe.sim.get_state().flatten())
-        actions.append(action)
-        execution.step(action)
-
-    # Approach: rod up, across and down behind the pushed face, the box untouched.
-    exe.set_target(target_poses[0])
-    centre, normal, _ = face_frame(exe.box_pose, push_axis, scene.box_size)
-    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre_contact[2] = geometry.site_z
-    eef = np.array(exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]])
-    for goal in approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ):
-        execute(hold_action(goal))
-    approach_steps = len(actions)
-
-    if hasattr(method, "calibrate"):
-        method.calibrate(_open_loop_error(evaluator, execution.snapshot(), target_poses, push_axis, scene))
-
     steps = len(target_poses) - 1
-    achieved = np.empty_like(target_poses)
-    achieved[0] = exe.box_pose
-    forces, costs = np.empty(steps), np.full(steps, np.nan)
-    contacts, normals, directions = np.empty((steps, 3)), np.empty((steps, 3)), np.empty((steps, 3))
-    predicted, nominal_predicted = np.full((steps, 7), np.nan), np.full((steps, 7), np.nan)
-    for i in tqdm(range(steps), desc=f"imitate ({method.name})", disable=not progress, unit="step"):
+    if resume and checkpoint is not None and checkpoint.exists():
+        run = load_checkpoint(checkpoint)
+        if run.fingerprint != fingerprint:
+            raise InputError(f"{checkpoint}: checkpoint of another demo, method or configuration")
+        execution.restore(run.snapshot)
+        for k, v in run.method_state.items():
+            setattr(method, k, v)
+        if identifier is not None and run.identifier_state is not None:
+            identifier.load_state(run.identifier_state)
+        evaluator.set_counts(run.evaluations, run.rejected)
+    else:
+        run = _start(execution, exe, method, evaluator, target_poses, push_axis, scene, geometry, config, fingerprint)
+    a = run.arrays
+
+    for i in tqdm(range(run.step, steps), desc=f"imitate ({method.name})", disable=not progress, unit="step",
+                  initial=run.step, total=steps):
         exe.set_target(target_poses[i + 1])
+        snapshot = run.snapshot if i == run.step else execution.snapshot()
         box_pose = exe.box_pose
         centre, normal, tangent = face_frame(box_pose, push_axis, scene.box_size)
         ctx = StepContext(step=i, box_pose=box_pose, target_now=target_poses[i], target_next=target_poses[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - target_poses[i, :3])),
                           face_centre=centre, normal=normal, tangent=tangent, face_half_width=face_half_width)
-        snapshot = execution.snapshot() if (method.searches or identifier) else None
-        method.begin(ctx, rng)
+        method.begin(ctx, run.rng)
         best_push, best_action, best_cost = None, None, np.inf
         while pushes := method.ask():
             if not method.searches:
@@ -197,40 +257,96 @@ def imitate(
             k = int(np.argmin(cand_costs))
             if cand_costs[k] < best_cost:
                 best_push, best_action, best_cost = pushes[k], cand_actions[k], float(cand_costs[k])
-                predicted[i] = outcomes[k]
+                a["predicted"][i] = outcomes[k]
+        if best_action is None:
+            raise SimulationFault(f"step {i}: every candidate push faulted in the search env "
+                                  f"({evaluator.rejected})", step=i)
         if identifier is not None:
             if not method.searches:
-                predicted[i] = evaluator.predict(snapshot, best_action)
+                a["predicted"][i] = evaluator.predict(snapshot, best_action)
             identifier.apply(np.zeros(2))
-            nominal_predicted[i] = evaluator.predict(snapshot, best_action)
+            a["nominal_predicted"][i] = evaluator.predict(snapshot, best_action)
             identifier.apply()
-        execute(best_action)
-        achieved[i + 1] = exe.box_pose
+        run.states.append(exe.sim.get_state().flatten())
+        run.actions.append(best_action)
+        execution.step(best_action)
+        a["achieved"][i + 1] = exe.box_pose
+        reason = fault(a["achieved"][i + 1], scene.box_rest_z(), table_half, table_xy)
+        if reason is not None:
+            raise SimulationFault(f"step {i}: the execution env faulted ({reason}); box pose "
+                                  f"{np.round(a['achieved'][i + 1], 4).tolist()}", step=i)
         if identifier is not None:
-            identifier.record(snapshot, best_action, achieved[i + 1])
-        forces[i], costs[i] = best_push.f, best_cost if method.searches else np.nan
-        contacts[i], normals[i] = best_push.contact, best_push.normal
-        directions[i] = best_push.normal if best_push.direction is None else best_push.direction
+            identifier.record(snapshot, best_action, a["achieved"][i + 1])
+        a["forces"][i], a["costs"][i] = best_push.f, best_cost if method.searches else np.nan
+        a["contacts"][i], a["normals"][i] = best_push.contact, best_push.normal
+        a["directions"][i] = best_push.normal if best_push.direction is None else best_push.direction
+        if checkpoint is not None:
+            run.step, run.snapshot = i + 1, execution.snapshot()
+            run.method_state = _method_state(method)
+            run.identifier_state = identifier.state() if identifier is not None else None
+            run.evaluations, run.rejected = evaluator.evaluations, evaluator.rejected
+            _write_checkpoint(checkpoint, run, time.perf_counter() - start)
         if on_step is not None:
             on_step(i)
 
     evaluator.close()
+    achieved = a["achieved"]
     metrics: dict[str, Any] = summary(achieved[1:], target_poses[1:])
     metrics.update(
         steps=steps,
-        approach_steps=approach_steps,
+        approach_steps=run.approach_steps,
         candidate_evaluations=evaluator.evaluations,
-        wall_time_s=time.perf_counter() - start,
+        rejected_candidates=evaluator.rejected,
+        wall_time_s=run.elapsed + time.perf_counter() - start,
         execution_dynamics=dynamics,
     )
     if identifier is not None:
-        metrics["identification"] = _identification_report(identifier, dynamics, predicted, nominal_predicted,
-                                                            achieved[1:])
+        metrics["identification"] = _identification_report(identifier, dynamics, a["predicted"],
+                                                            a["nominal_predicted"], achieved[1:])
     return ImitationResult(
-        states=np.array(states), actions=np.array(actions), approach_steps=approach_steps,
-        achieved=achieved, targets=target_poses, forces=forces, contacts=contacts, normals=normals,
-        directions=directions, costs=costs, predicted=predicted, execution_dynamics=dynamics, metrics=metrics,
+        states=np.array(run.states), actions=np.array(run.actions), approach_steps=run.approach_steps,
+        achieved=achieved, targets=target_poses, forces=a["forces"], contacts=a["contacts"], normals=a["normals"],
+        directions=a["directions"], costs=a["costs"], predicted=a["predicted"], execution_dynamics=dynamics,
+        metrics=metrics,
     )
+
+
+def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, push_axis: int,
+           scene: SceneConfig, geometry: PushGeometry, config: ImitationConfig, fingerprint: str) -> _Progress:
+    """The run up to its first push: the approach (rod up, across and down behind the pushed
+    face, the box untouched) and, for the baseline, the force calibration."""
+    states: list[np.ndarray] = []
+    actions: list[np.ndarray] = []
+    exe.set_target(target_poses[0])
+    centre, normal, _ = face_frame(exe.box_pose, push_axis, scene.box_size)
+    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
+    pre_contact[2] = geometry.site_z
+    eef = np.array(exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]])
+    for goal in approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ):
+        states.append(exe.sim.get_state().flatten())
+        actions.append(hold_action(goal))
+        execution.step(actions[-1])
+    snapshot = execution.snapshot()
+    if hasattr(method, "calibrate"):
+        method.calibrate(_open_loop_error(evaluator, snapshot, target_poses, push_axis, scene))
+    steps = len(target_poses) - 1
+    achieved = np.empty_like(target_poses)
+    achieved[0] = exe.box_pose
+    arrays = {
+        "achieved": achieved, "forces": np.empty(steps), "costs": np.full(steps, np.nan),
+        "contacts": np.empty((steps, 3)), "normals": np.empty((steps, 3)), "directions": np.empty((steps, 3)),
+        "predicted": np.full((steps, 7), np.nan), "nominal_predicted": np.full((steps, 7), np.nan),
+    }
+    return _Progress(fingerprint=fingerprint, step=0, snapshot=snapshot, rng=np.random.default_rng(config.seed),
+                     method_state=_method_state(method), identifier_state=None, states=states, actions=actions,
+                     approach_steps=len(actions), arrays=arrays, evaluations=0, rejected={}, elapsed=0.0)
+
+
+def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
+    saved = dataclasses.replace(run, elapsed=run.elapsed + elapsed_here)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            pickle.dump(saved, f, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def steer_targets(box_pose: np.ndarray, targets: np.ndarray, gain: float) -> np.ndarray:

@@ -24,6 +24,8 @@ from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import METHODS, ConstantPush, make_method
 
 OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
+#: Progress of a running job, in its folder (removed when the outputs are written).
+CHECKPOINT = "checkpoint.pkl"
 
 
 @dataclass(frozen=True)
@@ -79,18 +81,24 @@ def check_output(out: Path, force: bool) -> None:
 
 
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
-            progress: bool = False) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
+            progress: bool = False, resume: bool = False) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
     """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
+
+    While it runs, ``out/checkpoint.pkl`` holds its progress after every executed push (and is
+    left there if the run is interrupted or faults); ``resume=True`` continues from it.
 
     Returns:
         the metrics written to ``metrics.json``, and the runs by method name.
     """
     demo_path, out = Path(demo_path), Path(out)
-    check_output(out, force)
+    check_output(out, force or resume)
     demo = read_demo(demo_path)
     config = settings.imitation_config()
     method = make_method(settings.method, settings.samples)
-    result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress)
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / CHECKPOINT
+    result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,
+                     resume=resume)
     runs = {settings.method: result}
     if settings.baseline and settings.method != "baseline":
         baseline_config = dataclasses.replace(config, horizon=1, steer_gain=0.0, identification=None)
@@ -106,7 +114,6 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if "baseline" in runs and settings.method != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
-    out.mkdir(parents=True, exist_ok=True)
     write_demo(out / "result.hdf5", result_demo(demo, result, {**config_dict(method, config),
                                                                 "settings": dataclasses.asdict(settings)},
                                                 model_file))
@@ -114,4 +121,5 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
                     {name: r.achieved for name, r in runs.items()},
                     title=f"{demo_path.name}: {settings.method}, seed {settings.seed}, gap {settings.gap}")
+    checkpoint.unlink(missing_ok=True)
     return metrics, runs

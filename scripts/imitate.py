@@ -42,10 +42,12 @@ def main() -> int:
     parser.add_argument("--out", default=None, help="output folder (default: out/<demo>_<method>_s<seed>)")
     parser.add_argument("--baseline", action="store_true", help="also run the baseline and print it beside")
     parser.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
 
-    from robosuite_push.run import JobSettings, run_job
+    from robosuite_push.imitation import SimulationFault
+    from robosuite_push.run import CHECKPOINT, JobSettings, run_job
 
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, identify=args.identify,
@@ -54,7 +56,16 @@ def main() -> int:
     out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"
     if not args.out:
         out.parent.mkdir(exist_ok=True)
-    metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress)
+    try:
+        metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
+                                resume=args.resume)
+    except KeyboardInterrupt:
+        print(f"imitate.py: interrupted; progress kept in {out / CHECKPOINT}, run again with --resume to continue",
+              file=sys.stderr)
+        return 130
+    except SimulationFault as err:
+        print(f"imitate.py: simulation fault at {err}; progress up to it kept in {out / CHECKPOINT}", file=sys.stderr)
+        return 1
 
     print(f"{'method':<10} {'pos err (cm)':>12} {'quat diff':>10} {'yaw err (deg)':>13} {'final (cm)':>10}"
           f" {'evals':>7} {'time (s)':>8}")

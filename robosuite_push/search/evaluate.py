@@ -16,6 +16,22 @@ from robosuite_push.env.factory import unwrap
 from robosuite_push.metrics import pose_cost
 
 
+def fault(pose: np.ndarray, rest_z: float, table_half: np.ndarray, table_xy: np.ndarray) -> str | None:
+    """Why a simulated box pose (7,) is not to be trusted, or None: NaN, the box tipped (tilt
+    over 15°), lifted or sank by over 1 cm, or left the table."""
+    if not np.all(np.isfinite(pose)):
+        return "nan"
+    w, x, y, z = pose[3:7]
+    tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # z axis of the box against world z
+    if tilt_cos < np.cos(np.deg2rad(15.0)):
+        return "tipped"
+    if abs(pose[2] - rest_z) > 0.01:
+        return "height"
+    if np.any(np.abs(pose[:2] - table_xy) > table_half):
+        return "off_table"
+    return None
+
+
 class SerialEvaluator:
     """Evaluates candidates one after another in one search env.
 
@@ -34,6 +50,11 @@ class SerialEvaluator:
         self.search, self.geometry, self.w_l, self.horizon = search, geometry, w_l, horizon
         self.env = unwrap(search)
         self.evaluations = 0
+        self.rejected: dict[str, int] = {}
+        scene = self.env.scene
+        self._rest_z = scene.box_rest_z()
+        self._table_xy = np.asarray(scene.table_offset[:2], dtype=float)
+        self._table_half = 0.5 * np.asarray(scene.table_full_size[:2], dtype=float)
         self.stepper = None
         if fast:
             from robosuite_push.search.fast_step import FastStepper
@@ -65,14 +86,18 @@ class SerialEvaluator:
             targets: (H', 7) the next targets (fewer than ``horizon`` near the end).
 
         Returns:
-            costs: (N,) eq. 3 summed over the horizon.
+            costs: (N,) eq. 3 summed over the horizon; ``inf`` for a candidate whose simulation
+                faulted (MuJoCo warning, NaN, box tipped, lifted, sunk or off the table) — such a
+                candidate is never chosen, and :attr:`rejected` counts it by reason.
             actions: (N, 6) each candidate's first OSC action.
             outcomes: (N, 7) the box pose after each candidate's first step.
         """
         n, steps = len(pushes), min(self.horizon, len(targets))
         costs, actions, outcomes = np.zeros(n), np.empty((n, 6)), np.empty((n, 7))
+        warnings = self.env.sim.data._data.warning
         for k, push in enumerate(pushes):
             self.restore(snapshot)
+            before = sum(w.number for w in warnings)
             start = pose = self.env.box_pose
             for h in range(steps):
                 current = push if h == 0 else push.moved_with(start, pose)
@@ -80,6 +105,13 @@ class SerialEvaluator:
                 pose = self.step(action, sync=h < steps - 1)
                 if h == 0:
                     actions[k], outcomes[k] = action, pose
+                reason = fault(pose, self._rest_z, self._table_half, self._table_xy)
+                if reason is None and sum(w.number for w in warnings) > before:
+                    reason = "mujoco_warning"
+                if reason is not None:
+                    self.rejected[reason] = self.rejected.get(reason, 0) + 1
+                    costs[k] = np.inf
+                    break
                 costs[k] += pose_cost(pose, targets[h], self.w_l)[0]
         return costs, actions, outcomes
 
@@ -93,6 +125,10 @@ class SerialEvaluator:
         from robosuite_push.search.identification import set_box_dynamics
 
         set_box_dynamics(self.env, mass, friction)
+
+    def set_counts(self, evaluations: int, rejected: dict[str, int]) -> None:
+        """Continue counting from a checkpoint's figures."""
+        self.evaluations, self.rejected = evaluations, dict(rejected)
 
     def close(self) -> None:
         """Nothing to release (the parallel evaluator's workers have threads)."""
@@ -130,6 +166,14 @@ class ParallelEvaluator:
     def evaluations(self) -> int:
         return sum(w.evaluations for w in self.workers)
 
+    @property
+    def rejected(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for w in self.workers:
+            for k, v in w.rejected.items():
+                out[k] = out.get(k, 0) + v
+        return out
+
     def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
         """As :meth:`SerialEvaluator.evaluate`, the batch split among the workers."""
         chunks = np.array_split(np.arange(len(pushes)), len(self.workers))
@@ -150,6 +194,12 @@ class ParallelEvaluator:
     def set_dynamics(self, mass: float, friction: float) -> None:
         for w in self.workers:
             w.set_dynamics(mass, friction)
+
+    def set_counts(self, evaluations: int, rejected: dict[str, int]) -> None:
+        """Continue counting from a checkpoint's figures (kept on worker 0)."""
+        self.workers[0].set_counts(evaluations, rejected)
+        for w in self.workers[1:]:
+            w.set_counts(0, {})
 
     def close(self) -> None:
         """Stop the worker threads."""

@@ -115,6 +115,18 @@ class OnlineIdentifier:
         self._log = best
         self.apply()
 
+    def state(self) -> dict[str, Any]:
+        """What a checkpoint keeps of the identifier."""
+        return {"log": self._log.copy(), "steps": list(self._steps), "count": self._count,
+                "history": list(self.history), "rng": self._rng}
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state` (and write the estimate into the search env)."""
+        self._log = np.array(state["log"])
+        self._steps = deque(state["steps"], maxlen=self.config.window)
+        self._count, self.history, self._rng = state["count"], list(state["history"]), state["rng"]
+        self.apply()
+
     def estimate(self) -> dict[str, float]:
         """The current estimate (SI units) and the product that the motion pins down."""
         return {"box_mass": self.mass, "contact_friction": self.friction,

@@ -1,0 +1,96 @@
+#!/usr/bin/env python
+"""Run a grid of imitation jobs (demos × methods × evaluations per step × seeds) and tabulate
+mean position and yaw error, averaged over the seeds of the execution env's gap.
+
+    python scripts/study.py --demos demos/default.hdf5 --methods paper baseline --seeds 0 1 2 3 4
+    python scripts/study.py --demos demos/s_curve.hdf5 --methods paper cem cma --samples 10 30 100
+
+Each job's result goes to OUT/<demo>/<method>_n<samples>_h<horizon>_s<seed>/ (skipped when it
+is already there, so a study resumes); the table is printed as Markdown and written to
+OUT/<name>.md and OUT/<name>.json.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+
+
+def main() -> int:
+    parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
+    parser.add_argument("--methods", nargs="+", default=["paper", "baseline"], help="methods (paper baseline)")
+    parser.add_argument("--samples", nargs="+", type=positive_int, default=[30], help="evaluations per step (30)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="gap seeds (0-4)")
+    parser.add_argument("--horizon", type=positive_int, default=1, help="horizon of cem/cma (1)")
+    parser.add_argument("--steer-gain", type=float, default=0.0, help="steering gain of cem/cma, rad/m (0)")
+    parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3 (100)")
+    parser.add_argument("--gap", default="default", help="gap: default, strong, none")
+    parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs per job (1)")
+    parser.add_argument("--out", default=str(ROOT / "out" / "study"), help="results folder (out/study)")
+    parser.add_argument("--name", default="table", help="file name of the table (table)")
+    args = parser.parse_args()
+
+    import numpy as np
+    from tqdm import tqdm
+
+    from robosuite_push.run import OUTPUT_FILES, JobSettings, run_job
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for demo in args.demos:
+        for method in args.methods:
+            searched = method in ("cem", "cma")
+            for samples in ([1] if method == "baseline" else args.samples):
+                for seed in args.seeds:
+                    settings = JobSettings(
+                        method=method, samples=None if method == "baseline" else samples, seed=seed, gap=args.gap,
+                        horizon=args.horizon if searched else 1, steer_gain=args.steer_gain if searched else 0.0,
+                        w_l=args.w_l, workers=args.workers)
+                    folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}_s{seed}"
+                    jobs.append((demo, method, samples, settings, folder))
+    rows: dict[tuple[str, str, int], list[dict]] = {}
+    for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
+        if not all((folder / f).exists() for f in OUTPUT_FILES):
+            run_job(demo, settings, folder, force=True)
+        metrics = json.loads((folder / "metrics.json").read_text())
+        rows.setdefault((Path(demo).stem, method, samples), []).append(metrics)
+
+    lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | mean yaw error (°) "
+             "| mean quat. diff. | final error (cm) | wall time (s) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    table = []
+    for (demo, method, samples), ms in rows.items():
+        pos = np.array([m["mean_position_error_cm"] for m in ms])
+        yaw = np.array([m["mean_yaw_error_deg"] for m in ms])
+        quat = np.array([m["mean_quaternion_difference"] for m in ms])
+        final = np.array([m["final_position_error_cm"] for m in ms])
+        wall = np.array([m["wall_time_s"] for m in ms])
+        horizon = ms[0].get("settings", {}).get("horizon", 1)
+        evals = "—" if method == "baseline" else str(samples)
+        lines.append(f"| {demo} | {method} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
+                     f"| {yaw.mean():.3f} | {quat.mean():.5f} | {final.mean():.3f} | {wall.mean():.1f} |")
+        table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
+                      "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
+                      "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
+                      "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
+                      "per_seed_position_error_cm": pos.tolist()})
+    command = "python scripts/study.py " + " ".join(sys.argv[1:])
+    text = "\n".join(lines) + f"\n\n(`{command}`)\n"
+    (out / f"{args.name}.md").write_text(text)
+    (out / f"{args.name}.json").write_text(json.dumps(table, indent=2) + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    run(main)
