@@ -61,6 +61,7 @@ def main() -> int:
     rows: dict[tuple[str, str, int], list[dict]] = {}
     for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
         if not all((folder / f).exists() for f in OUTPUT_FILES):
+            folder.parent.mkdir(parents=True, exist_ok=True)
             run_job(demo, settings, folder, force=True)
         metrics = json.loads((folder / "metrics.json").read_text())
         rows.setdefault((Path(demo).stem, method, samples), []).append(metrics)

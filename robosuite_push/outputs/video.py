@@ -25,7 +25,6 @@ the box: the error.
 from __future__ import annotations
 
 import hashlib
-import sys
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -35,6 +34,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from robosuite_push.demo.io import Demo
+from robosuite_push.demo.synthetic import look_at_quat
 from robosuite_push.errors import InputError
 from robosuite_push.outputs.files import atomic_path
 
@@ -48,20 +48,6 @@ GHOST_RGBA = (0.95, 0.1, 0.1, 0.5)
 
 
 # ---------------------------------------------------------------------------------- the camera
-
-
-def look_at_quat(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(4,) MuJoCo camera quaternion ``(w, x, y, z)`` for a camera at ``pos`` looking at
-    ``target`` with the world's z axis up in the image (a MuJoCo camera looks along its −z)."""
-    forward = np.asarray(target, dtype=float) - np.asarray(pos, dtype=float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    if np.linalg.norm(right) < 1e-9:  # looking straight down: image up is world +x
-        right = np.cross(forward, [1.0, 0.0, 0.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    matrix = np.column_stack([right, up, -forward])
-    return np.roll(Rotation.from_matrix(matrix).as_quat(), 1)
 
 
 def view_camera(
@@ -178,7 +164,8 @@ class RunRenderer:
         model = sim.model
         cameras = [model.camera_id2name(i) for i in range(model.ncam)]
         if camera not in cameras:
-            raise InputError(f"--camera: no camera {camera!r} in the model (one of {', '.join(cameras)})")
+            known = cameras + ([VIEW_CAMERA] if VIEW_CAMERA not in cameras else [])
+            raise InputError(f"--camera: no camera {camera!r} in the model (one of {', '.join(known)})")
         context = sim._render_context_offscreen
         if context is None:
             raise InputError("the env has no offscreen renderer (build it with has_offscreen_renderer=True)")
@@ -477,20 +464,18 @@ def _fit_height(image: np.ndarray, height: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------- the run's video
 
 
-def run_frames(demo: Demo) -> list[tuple[int, int, bool]]:
-    """What each frame of a run's video shows: ``(state, target, step)`` per frame.
+def run_frames(demo: Demo) -> list[tuple[int, int]]:
+    """What each frame of a run's video shows: ``(state, target)`` per frame.
 
-    Frame ``j`` shows ``states[j]`` (and, for an imitation result, one last frame after the last
-    action: ``step`` true) with the ghost at ``target_poses[i]``, ``i`` the target at the same
-    time: ``j − approach_steps`` clipped to the trajectory (the start during the approach). A
-    target demo has one frame per state, the ghost on the box.
+    Frame ``j`` shows ``states[j]``, and an imitation result has one frame more, ``state ==
+    len(states)``: the state after the last action. The ghost is at ``target_poses[i]``, the
+    target at the same time, ``i = j − approach_steps`` clipped to the trajectory (the start
+    during the approach). A target demo has one frame per state, the ghost on the box.
     """
     approach = int(demo.attrs.get("approach_steps", 0))
     last = len(demo.target_poses) - 1
-    frames = [(j, min(max(j - approach, 0), last), False) for j in range(len(demo.states))]
-    if demo.attrs.get("kind") == "imitation" and len(demo.actions):
-        frames.append((len(demo.states) - 1, min(max(len(demo.states) - approach, 0), last), True))
-    return frames
+    count = len(demo.states) + (1 if demo.attrs.get("kind") == "imitation" and len(demo.actions) else 0)
+    return [(j, min(max(j - approach, 0), last)) for j in range(count)]
 
 
 def render_run_video(
@@ -508,8 +493,8 @@ def render_run_video(
 
     The env is rebuilt from the demo (its ``env_info``, and the execution dynamics an imitation
     result records) with an offscreen renderer; each frame sets a recorded state, so the video
-    shows exactly what was recorded. The last frame of an imitation result steps the last action
-    (its state after is not among ``states``). With ``source_video`` each frame is shown beside the
+    shows exactly what was recorded. The last frame of an imitation result is the state after the
+    last action, which is not among ``states``: the actions are replayed to it. With ``source_video`` each frame is shown beside the
     source video's frame at the same time (its first frame during the approach), scaled to
     ``height``.
 
@@ -535,7 +520,7 @@ def render_run_video(
 
     from tqdm import tqdm
 
-    from robosuite_push.demo.playback import playback_env, target_at_action
+    from robosuite_push.demo.playback import playback_env, replay_actions
     from robosuite_push.env.factory import CONTROL_FREQ
 
     start = time.perf_counter()
@@ -552,19 +537,21 @@ def render_run_video(
         _check_states(demo, env)
         renderer = RunRenderer(env, camera, width, height)
         frames = run_frames(demo)
+        states = demo.states
+        if len(frames) > len(states):
+            # the state after the last action is not stored: replay the actions to it (exactly;
+            # one step from the last stored state would not be, the controller's state is missing)
+            replay_actions(demo, env)
+            states = np.concatenate([states, env.sim.get_state().flatten()[None]])
         approach = int(demo.attrs.get("approach_steps", 0))
         with writer:
-            for state, target, step in tqdm(frames, desc="render", unit="frame", disable=not progress):
-                env.sim.set_state_from_flattened(demo.states[state])
-                env.sim.forward()
-                if step:
-                    env.set_target(target_at_action(demo, state))
-                    env.step(demo.actions[state])
+            for state, target in tqdm(frames, desc="render", unit="frame", disable=not progress):
+                env.sim.set_state_from_flattened(states[state])
                 env.set_target(demo.target_poses[target])
                 env.sim.forward()
                 image = renderer.render()
                 t = float(demo.target_times[target] - demo.target_times[0])
-                in_approach = demo.attrs.get("kind") == "imitation" and state < approach and not step
+                in_approach = demo.attrs.get("kind") == "imitation" and state < approach
                 if captions:
                     error_cm = 100 * np.linalg.norm(env.box_pose[:3] - demo.target_poses[target, :3])
                     label = "approach" if in_approach else f"t = {t:5.2f} s   error {error_cm:4.1f} cm"
