@@ -81,11 +81,14 @@ def check_output(out: Path, force: bool) -> None:
 
 
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
-            progress: bool = False, resume: bool = False) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
+            progress: bool = False, resume: bool = False, video: bool = False,
+            source_video: str | Path | None = None) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
     """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
 
     While it runs, ``out/checkpoint.pkl`` holds its progress after every executed push (and is
     left there if the run is interrupted or faults); ``resume=True`` continues from it.
+    ``video=True`` also renders ``out/run.mp4`` (green box, red target; beside ``source_video``,
+    by default the demo's own video if it lies next to the demo file) and a still, ``run_frame.png``.
 
     Returns:
         the metrics written to ``metrics.json``, and the runs by method name.
@@ -114,12 +117,36 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if "baseline" in runs and settings.method != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
-    write_demo(out / "result.hdf5", result_demo(demo, result, {**config_dict(method, config),
-                                                                "settings": dataclasses.asdict(settings)},
-                                                model_file))
+    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)},
+                           model_file)
+    write_demo(out / "result.hdf5", executed)
     write_json(out / "metrics.json", metrics)
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
                     {name: r.achieved for name, r in runs.items()},
                     title=f"{demo_path.name}: {settings.method}, seed {settings.seed}, gap {settings.gap}")
+    if video:
+        render_outputs(executed, demo_path, out, source_video)
     checkpoint.unlink(missing_ok=True)
     return metrics, runs
+
+
+def render_outputs(executed, demo_path: Path, out: Path, source_video: str | Path | None = None) -> None:
+    """``out/run.mp4`` of an executed run and ``out/run_frame.png``, a still from its push."""
+    import cv2
+
+    from robosuite_push.outputs.files import atomic_path
+    from robosuite_push.outputs.video import render_run_video
+
+    if source_video is None:
+        name = executed.attrs.get("source_demo", {}).get("video_name")
+        candidate = demo_path.parent / name if name else None
+        source_video = candidate if candidate is not None and candidate.is_file() else None
+    info = render_run_video(executed, out / "run.mp4", source_video=source_video)
+    cap = cv2.VideoCapture(info["path"])
+    approach = int(executed.attrs.get("approach_steps", 0))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, approach + int(0.6 * (info["frames"] - approach)))
+    ok, frame = cap.read()
+    cap.release()
+    if ok:
+        with atomic_path(out / "run_frame.png") as tmp:
+            cv2.imwrite(str(tmp), frame)

@@ -6,7 +6,7 @@ dynamics-randomized one, step by step.
     python scripts/imitate.py --demo D.hdf5 --method baseline --seed 3 --out out/run
 
 Writes DIR/result.hdf5 (replayable robosuite-style demo of the executed run), DIR/metrics.json
-and DIR/trajectory.png.
+and DIR/trajectory.png; with --video also DIR/run.mp4 and DIR/run_frame.png.
 """
 
 from __future__ import annotations
@@ -43,6 +43,9 @@ def main() -> int:
     parser.add_argument("--baseline", action="store_true", help="also run the baseline and print it beside")
     parser.add_argument("--force", action="store_true", help="overwrite existing results in --out")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+    parser.add_argument("--video", action="store_true", help="also render run.mp4 (green box, red target) and run_frame.png")
+    parser.add_argument("--source-video", default=None, help="the demo's video, shown beside the run (default: "
+                        "the file the demo names, if it lies next to the demo)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
 
@@ -58,7 +61,7 @@ def main() -> int:
         out.parent.mkdir(exist_ok=True)
     try:
         metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
-                                resume=args.resume)
+                                resume=args.resume, video=args.video, source_video=args.source_video)
     except KeyboardInterrupt:
         print(f"imitate.py: interrupted; progress kept in {out / CHECKPOINT}, run again with --resume to continue",
               file=sys.stderr)
@@ -85,7 +88,7 @@ def main() -> int:
     f = metrics["execution_dynamics"]["factors"]
     print(f"execution dynamics (seed {args.seed}): box mass x{f['box_mass']:.3f}, box friction "
           f"x{f['box_friction']:.3f}, table friction x{f['table_friction']:.3f}")
-    print(f"wrote {out}/result.hdf5, metrics.json, trajectory.png")
+    print(f"wrote {out}/result.hdf5, metrics.json, trajectory.png" + (", run.mp4, run_frame.png" if args.video else ""))
     return 0
 
 
