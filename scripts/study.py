@@ -79,7 +79,7 @@ def main() -> int:
         horizon = ms[0].get("settings", {}).get("horizon", 1)
         evals = "—" if method == "baseline" else str(samples)
         lines.append(f"| {demo} | {method} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {yaw.mean():.3f} | {quat.mean():.5f} | {final.mean():.3f} | {wall.mean():.1f} |")
+                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
