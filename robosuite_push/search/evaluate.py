@@ -97,7 +97,7 @@ class SerialEvaluator:
         warnings = self.env.sim.data._data.warning
         for k, push in enumerate(pushes):
             self.restore(snapshot)
-            before = sum(w.number for w in warnings)
+            before = int(warnings.number.sum())
             start = pose = self.env.box_pose
             for h in range(steps):
                 current = push if h == 0 else push.moved_with(start, pose)
@@ -106,7 +106,7 @@ class SerialEvaluator:
                 if h == 0:
                     actions[k], outcomes[k] = action, pose
                 reason = fault(pose, self._rest_z, self._table_half, self._table_xy)
-                if reason is None and sum(w.number for w in warnings) > before:
+                if reason is None and int(warnings.number.sum()) > before:
                     reason = "mujoco_warning"
                 if reason is not None:
                     self.rejected[reason] = self.rejected.get(reason, 0) + 1

@@ -86,9 +86,9 @@ class PushParameterization:
 
     f_min: float = 0.0
     f_max: float = 30.0
-    margin: float = 0.015
-    max_angle: float = 0.15
-    regularization: float = 0.002
+    margin: float = 0.005
+    max_angle: float = 0.3
+    regularization: float = 0.0005
     dim: ClassVar[int] = 3
 
     #: Where a search starts before its first step: no force, face centre, along the normal.
