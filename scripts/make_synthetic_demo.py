@@ -1,6 +1,7 @@
 #!/usr/bin/env python
-"""Make the project's default demo: a PushBox video of a tagged box pushed under hidden dynamics,
-run through the video → demo stage, with its ground truth.
+"""Make the project's default demo: a PushBox video of a tagged box (tags on its top and on the side
+facing the camera) pushed under hidden dynamics, run through the video → demo stage, with its
+ground truth.
 
     python scripts/make_synthetic_demo.py --out demos/default.hdf5 [--seed 0] [--force]
 
@@ -37,13 +38,20 @@ def main() -> int:
     print(f"push: peak force {rec.f_peak:.2f} N, contact offset {1000 * rec.contact_offset_m:.2f} mm, "
           f"travelled {rec.distance_m:.3f} m; hidden box mass {syn['hidden_box_mass_kg']} kg, "
           f"box friction {syn['hidden_box_friction'][0]}, table friction {syn['hidden_table_friction'][0]}")
+    traj = result.trajectory
+    print(f"extraction: tags {', '.join(f'{t} in {n}' for t, n in traj.detections.counts().items())} of "
+          f"{traj.n_frames} frames; {traj.mode} motion; {traj.rest_frames} resting frames as the reference")
     for name, e in (("frames (30 fps)", result.frame_errors), ("targets (20 Hz)", result.target_errors)):
-        print(f"extraction vs truth, {name}: position mean {e['mean_position_error_mm']:.3f} / max "
+        print(f"extraction vs truth, {name}: motion position mean {e['mean_position_error_mm']:.3f} / max "
               f"{e['max_position_error_mm']:.3f} mm, yaw mean {e['mean_yaw_error_deg']:.3f} / max "
               f"{e['max_yaw_error_deg']:.3f} deg")
+    e = result.frame_errors
+    print(f"extraction vs truth, box pose in the camera frame: position mean {e['camera_mean_position_error_mm']:.3f}"
+          f" / max {e['camera_max_position_error_mm']:.3f} mm, rotation mean {e['camera_mean_rotation_error_deg']:.3f}"
+          f" / max {e['camera_max_rotation_error_deg']:.3f} deg")
     sizes = {k: p.stat().st_size for k, p in result.paths.items()}
     print("wrote " + ", ".join(f"{p} ({sizes[k] / 1e6:.2f} MB)" for k, p in result.paths.items()))
-    print(f"{len(demo.target_poses)} targets over {demo.duration:.2f} s; tag found in "
+    print(f"{len(demo.target_poses)} targets over {demo.duration:.2f} s; top tag found in "
           f"{demo.attrs['frames_detected']}/{demo.attrs['video_frames']} frames; time "
           + ", ".join(f"{k} {v:.1f} s" for k, v in result.timings_s.items())
           + f" (total {sum(result.timings_s.values()):.1f} s)")

@@ -13,7 +13,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from robosuite_push.demo.io import read_demo
+from robosuite_push.config import TagPlacement
 from robosuite_push.demo.synthetic import (
+    HIDDEN_SCENE,
+    NOMINAL_SCENE,
     CameraSetup,
     PushProfile,
     SyntheticConfig,
@@ -28,6 +31,7 @@ from robosuite_push.demo.synthetic import (
 )
 from robosuite_push.errors import InputError
 from robosuite_push.vision import detect_tag, interpolate_gaps, load_camera, relative_box_motion, tag_to_box_transform
+from robosuite_push.vision.report import plot_trajectory, write_preview
 
 #: A 1 s clip (30 frames): 0.1 s of rest, then a quick push, the peak force given (no calibration).
 SHORT = SyntheticConfig(
@@ -105,7 +109,14 @@ def test_extraction_matches_truth(clip):
     position, yaw = motion_errors(motions, relative_truth(result.truth_poses))
     assert position.mean() <= 1.0e-3, f"mean position error {1000 * position.mean():.3f} mm"
     assert np.degrees(yaw.mean()) <= 0.2, f"mean yaw error {np.degrees(yaw.mean()):.3f} deg"
-    assert result.frame_errors["mean_position_error_mm"] == pytest.approx(1000 * position.mean(), abs=1e-6)
+    # the demo's own extraction: every tag fused, smoothed, relative to the resting start
+    e = result.frame_errors
+    print(f"\nsynthetic 640x480 ({result.trajectory.mode}): motion {e['mean_position_error_mm']:.3f} mm "
+          f"{e['mean_yaw_error_deg']:.3f} deg; camera frame {e['camera_mean_position_error_mm']:.3f} mm "
+          f"{e['camera_mean_rotation_error_deg']:.3f} deg")
+    assert e["mean_position_error_mm"] <= 1.0 and e["mean_yaw_error_deg"] <= 0.2
+    assert e["camera_mean_position_error_mm"] <= 1.0 and e["camera_mean_rotation_error_deg"] <= 0.2
+    assert result.trajectory.detections.counts() == {0: SHORT.n_frames, 1: SHORT.n_frames}
 
 
 def test_placed_targets_match_placed_truth(clip):
@@ -178,3 +189,78 @@ def test_tag_visible_fraction_counts_hidden_pixels():
     seg[20:40, 20:60, 1] = 3  # something else covers the top half
     assert tag_visible_fraction(seg, 7, square) == pytest.approx(0.5, abs=0.05)
     assert tag_visible_fraction(seg, 7, square + 70.0) < 0.2  # mostly outside the image
+
+
+# --------------------------------------------------------------------------- the top tag hidden
+
+#: Tags on the top and on two sides, a camera that sees both sides, the top tag hidden for 18 of 45
+#: frames, blur and noise on every frame.
+SIDE_TAGS = (TagPlacement(0, "+z", 0.08), TagPlacement(1, "-y", 0.07), TagPlacement(2, "+x", 0.07))
+HIDDEN_TOP = SyntheticConfig(
+    hidden_scene=replace(HIDDEN_SCENE, tags=SIDE_TAGS),
+    nominal_scene=replace(NOMINAL_SCENE, tags=SIDE_TAGS),
+    profile=PushProfile(rest_s=0.2, ramp_up_s=0.4, cruise_s=0.4, ramp_down_s=0.4, distance_m=0.12, f_peak=30.0,
+                        contact_offset_m=0.004),
+    camera=CameraSetup(azimuth_deg=35.0, elevation_deg=45.0),
+    n_frames=45,
+    seed=3,
+    occlusions=((0, 15, 32),),
+    blur_sigma_px=0.8,
+    noise_std=3.0,
+)
+
+
+@pytest.fixture(scope="module")
+def hidden_top(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hidden_top") / "hidden.hdf5"
+    return make_synthetic_demo(out, HIDDEN_TOP, visibility_every=3)
+
+
+def test_top_tag_hidden_only_side_tags(hidden_top):
+    """While the top tag is covered, the side tags alone carry the box pose, within the budget."""
+    traj = hidden_top.trajectory
+    det = traj.detections
+    assert det.tag_ids == (0, 1, 2)
+    assert not det.detected[15:33, 0].any() and det.detected[:15, 0].all() and det.detected[33:, 0].all()
+    assert det.detected[15:33, 1:].any(axis=1).all()
+    e = hidden_top.frame_errors
+    print(f"\nhidden top tag, blur 0.8 px, noise 3: motion {e['mean_position_error_mm']:.3f} mm "
+          f"{e['mean_yaw_error_deg']:.3f} deg; camera frame {e['camera_mean_position_error_mm']:.3f} mm "
+          f"{e['camera_mean_rotation_error_deg']:.3f} deg; tags per frame {det.counts()}")
+    assert e["camera_mean_position_error_mm"] <= 1.0 and e["camera_mean_rotation_error_deg"] <= 0.2
+    assert e["mean_position_error_mm"] <= 1.0 and e["mean_yaw_error_deg"] <= 0.2
+    # the hidden stretch alone
+    from robosuite_push.demo.synthetic import camera_box_poses, camera_pose, camera_to_world_opencv
+
+    truth = camera_box_poses(hidden_top.truth_poses, camera_to_world_opencv(*camera_pose(HIDDEN_TOP)))
+    err = 1000 * np.linalg.norm(traj.camera_poses[15:33, :3, 3] - truth[15:33, :3, 3], axis=1)
+    assert err.mean() <= 1.0 and err.max() <= 2.5
+    assert len(hidden_top.demo.target_poses) == 30 and hidden_top.target_errors["mean_position_error_mm"] <= 1.0
+
+
+def test_preview_and_plot_by_eye(hidden_top, tmp_path):
+    """The annotated video has every frame, drawn over where the tags and the box are; the plot is a PNG."""
+    video = hidden_top.paths["video"]
+    out = tmp_path / "preview.mp4"
+    assert write_preview(video, hidden_top.trajectory, out) == HIDDEN_TOP.n_frames
+    raw, ann = cv2.VideoCapture(str(video)), cv2.VideoCapture(str(out))
+    try:
+        assert int(ann.get(cv2.CAP_PROP_FRAME_COUNT)) == HIDDEN_TOP.n_frames
+        for _ in range(20):
+            _, a = raw.read()
+            _, b = ann.read()
+    finally:
+        raw.release()
+        ann.release()
+    diff = np.abs(a.astype(int) - b.astype(int)).sum(axis=2) > 60
+    det = hidden_top.trajectory.detections
+    for k in (1, 2):  # outlines drawn along the visible tags' edges in frame 19
+        quad = det.corners[19, k]
+        mid = 0.5 * (quad + np.roll(quad, -1, axis=0))
+        for p in mid.round().astype(int):
+            assert diff[p[1] - 2 : p[1] + 3, p[0] - 2 : p[0] + 3].any()
+    assert diff[:60, :240].mean() > 0.2  # the quality panel
+    png = tmp_path / "plot.png"
+    plot_trajectory(hidden_top.trajectory, png)
+    img = cv2.imread(str(png))
+    assert img is not None and img.shape[0] > 600 and img.std() > 10

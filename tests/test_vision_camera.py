@@ -149,3 +149,136 @@ def test_constructor_validates():
     cam = CameraIntrinsics(640, 480, 600, 600, 320, 240, tag_size_m=0.08)
     assert isinstance(cam.fx, float) and cam.distortion.shape == (5,)
     assert hash(cam) == hash(CameraIntrinsics(640, 480, 600.0, 600.0, 320.0, 240.0, tag_size_m=0.08))
+
+
+# ---------------------------------------------------------------- calibration files of other tools
+
+ROS_CALIBRATION = """image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [615.5, 0.0, 326.1, 0.0, 615.9, 242.6, 0.0, 0.0, 1.0]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.11, -0.21, 0.001, 0.002, 0.03]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [615.5, 0.0, 326.1, 0.0, 0.0, 615.9, 242.6, 0.0, 0.0, 0.0, 1.0, 0.0]
+"""
+
+ROS1_MESSAGE = """header:
+  seq: 12
+  stamp:
+    secs: 1
+    nsecs: 0
+  frame_id: "camera_color_optical_frame"
+height: 480
+width: 640
+distortion_model: "plumb_bob"
+D: [0.11, -0.21, 0.001, 0.002, 0.03]
+K: [615.5, 0.0, 326.1, 0.0, 615.9, 242.6, 0.0, 0.0, 1.0]
+R: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+P: [615.5, 0.0, 326.1, 0.0, 0.0, 615.9, 242.6, 0.0, 0.0, 0.0, 1.0, 0.0]
+binning_x: 0
+binning_y: 0
+---
+"""
+
+ROS2_MESSAGE = ROS1_MESSAGE.replace("\nD:", "\nd:").replace("\nK:", "\nk:").replace("\nR:", "\nr:").replace("\nP:", "\np:")
+
+
+def opencv_file(tmp_path, name, k, dist, size=(640, 480)):
+    import cv2
+
+    path = tmp_path / name
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", size[0])
+    fs.write("image_height", size[1])
+    fs.write("camera_matrix", np.asarray(k, dtype=float))
+    fs.write("distortion_coefficients", np.asarray(dist, dtype=float).reshape(1, -1))
+    fs.release()
+    return path
+
+
+K_REAL = [[615.5, 0.0, 326.1], [0.0, 615.9, 242.6], [0.0, 0.0, 1.0]]
+D_REAL = [0.11, -0.21, 0.001, 0.002, 0.03]
+
+
+@pytest.mark.parametrize("kind", ["ros-calibration", "ros1-message", "ros2-message", "opencv-yaml", "opencv-xml"])
+def test_other_calibration_formats(tmp_path, kind):
+    if kind.startswith("ros"):
+        text = {"ros-calibration": ROS_CALIBRATION, "ros1-message": ROS1_MESSAGE, "ros2-message": ROS2_MESSAGE}[kind]
+        path = write(tmp_path, text, "camera_info.yaml")
+    else:
+        path = opencv_file(tmp_path, "calib." + ("yml" if kind.endswith("yaml") else "xml"), K_REAL, D_REAL)
+    cam = load_camera(path, default_tag_size_m=0.08, default_tag_id=2)
+    assert (cam.width, cam.height) == (640, 480)
+    np.testing.assert_allclose(cam.matrix, K_REAL)
+    np.testing.assert_allclose(cam.distortion, D_REAL)
+    assert cam.fps is None and (cam.tag_size_m, cam.tag_id) == (0.08, 2)
+    # options override, and without any tag size the file is refused
+    cam = load_camera(path, tag_size_m=0.05, tag_id=7, fps=15.0, default_tag_size_m=0.08)
+    assert (cam.tag_size_m, cam.tag_id, cam.fps) == (0.05, 7, 15.0)
+    assert_error_fn(lambda: load_camera(path), path, "no tag size")
+
+
+def assert_error_fn(fn, path, *fragments):
+    with pytest.raises(InputError) as info:
+        fn()
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith(str(path)), msg
+    for fragment in fragments:
+        assert fragment in msg, msg
+
+
+def test_project_json_keeps_its_own_tag_size(tmp_path):
+    """The project's camera JSON must state its tag size; a layout's default does not fill it in."""
+    data = {k: v for k, v in VALID.items() if k != "tag_size_m"}
+    path = write(tmp_path, data)
+    assert_error_fn(lambda: load_camera(path, default_tag_size_m=0.08), path, "missing field 'tag_size_m'")
+    assert load_camera(path, tag_size_m=0.06).tag_size_m == 0.06
+
+
+@pytest.mark.parametrize(
+    "k, fragment",
+    [
+        ([[0.0, 0, 320], [0, 600, 240], [0, 0, 1]], "'fx' must be > 0"),
+        ([[600.0, 0, 320], [0, -600, 240], [0, 0, 1]], "'fy' must be > 0"),
+        ([[600.0, 2.0, 320], [0, 600, 240], [0, 0, 1]], "skewed"),
+        ([[600.0, 0, 320], [0, 600, 240], [0, 0, 2]], "0 0 1"),
+    ],
+)
+def test_bad_calibration_matrix(tmp_path, k, fragment):
+    path = opencv_file(tmp_path, "calib.yml", k, np.zeros(5))
+    assert_error_fn(lambda: load_camera(path, tag_size_m=0.08), path, fragment)
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        (ROS_CALIBRATION.replace("plumb_bob", "equidistant"), "'equidistant' not supported"),
+        (ROS_CALIBRATION.replace("camera_matrix", "kamera"), "no camera matrix"),
+        (ROS_CALIBRATION.replace("image_width: 640\n", ""), "image size"),
+        (ROS_CALIBRATION.replace("0.03]", "0.03, 0.1]"), "'distortion'"),
+        (ROS_CALIBRATION.replace("data: [615.5, 0.0, 326.1,", "data: [615.5, 0.0,"), "3x3"),
+        ("key: [1, 2\nother: {", "not a camera file"),
+        ("", "empty file"),
+    ],
+)
+def test_bad_ros_files(tmp_path, text, fragment):
+    path = write(tmp_path, text, "camera_info.yaml")
+    assert_error_fn(lambda: load_camera(path, tag_size_m=0.08), path, fragment)
+
+
+def test_empty_json_is_not_json(tmp_path):
+    path = write(tmp_path, "", "cam.json")
+    assert_error_fn(lambda: load_camera(path), path, "not valid JSON")

@@ -62,54 +62,46 @@ def demo_from_video(
     scene: SceneConfig,
     placement: Placement = Placement(),
     max_gap_frames: int = 5,
+    layout=None,
+    motion: str = "auto",
+    tag_size_m: float | None = None,
+    tag_id: int | None = None,
+    fps: float | None = None,
+    max_missing_fraction: float = 0.2,
+    trajectory=None,
 ) -> Demo:
-    """The whole video → demo stage: detect the tag in every frame, turn the tag poses into the
-    box's planar motion (report, eq. 1, with the tag→box-centre transform), resample it to the
-    control frequency and place it on the table.
+    """The whole video → demo stage: find every tag of the box in every frame, fuse them into one
+    box pose per frame, smooth the clip (report, eq. 1, with each tag's transform to the box
+    centre), resample the box's motion on the table to the control frequency and place it.
 
     Args:
         video: the video file.
-        camera_path: the camera's intrinsics (project JSON, as ``shared/data/*/camera.json``).
-        scene: the box (its size places the tag above the box centre) and the table.
+        camera_path: the camera's intrinsics: the project's JSON, an OpenCV calibration file or a
+            ROS ``camera_info`` YAML (:func:`~robosuite_push.vision.camera.load_camera`).
+        scene: the box and the table (its ``tags`` are the layout unless ``layout`` is given).
         placement: where the path goes on the table.
-        max_gap_frames: longest run of undetected frames that is interpolated.
+        max_gap_frames: longest run of frames without any of the box's tags that is bridged.
+        layout: where the tags are on the box (:class:`~robosuite_push.vision.layout.BoxLayout`);
+            default: :func:`~robosuite_push.vision.extract.resolve_layout`.
+        motion: ``"auto"``, ``"planar"`` or ``"full"`` (:func:`~robosuite_push.vision.trajectory.
+            extract_box_trajectory`); the targets are always the motion on the table.
+        tag_size_m, tag_id, fps: override (or, for camera files without them, supply) the camera
+            file's values.
+        max_missing_fraction: largest fraction of frames without any of the box's tags.
+        trajectory: an already extracted :class:`~robosuite_push.vision.trajectory.BoxTrajectory`
+            of this video (then the video is not read again and the other extraction arguments
+            are unused).
 
     Raises:
-        InputError: any problem with the video, the camera file or the trajectory.
+        InputError: any problem with the video, the camera file, the layout or the trajectory.
     """
-    from robosuite_push.vision import (
-        detect_tag,
-        interpolate_gaps,
-        load_camera,
-        relative_box_motion,
-        resample,
-        tag_to_box_transform,
-    )
+    from robosuite_push.vision.extract import demo_record, extract_trajectory
 
-    camera = load_camera(camera_path)
-    track = detect_tag(video, camera)
-    complete = interpolate_gaps(track, max_gap_frames=max_gap_frames)
-    motions = relative_box_motion(complete, tag_to_box_transform(np.asarray(scene.box_size)))
-    times, relative = resample(track.times, motions, CONTROL_FREQ)
-    from robosuite_push.vision import poses_to_matrices
-
-    poses = place_on_table(poses_to_matrices(relative), scene, placement)
-    attrs = {
-        "kind": "video",
-        "video_name": track.video_name,
-        "video_sha256": track.video_sha256,
-        "video_fps": float(track.fps),
-        "video_frames": int(track.n_frames),
-        "frames_detected": int(track.n_detected),
-        "camera": camera.to_dict(),
-        "tag_id": int(track.tag_id),
-        "tag_size_m": float(track.tag_size_m),
-        "placement": asdict(placement),
-    }
-    datasets = {
-        "tag/camera_poses": track.camera_poses,
-        "tag/detected": track.detected,
-        "tag/reprojection_error_px": track.reprojection_error_px,
-        "tag/times": track.times,
-    }
+    if trajectory is None:
+        trajectory = extract_trajectory(video, camera_path, scene, layout=layout, motion=motion,
+                                        max_gap_frames=max_gap_frames, tag_size_m=tag_size_m, tag_id=tag_id,
+                                        fps=fps, max_missing_fraction=max_missing_fraction)
+    times, motions, attrs, datasets = demo_record(trajectory, CONTROL_FREQ)
+    poses = place_on_table(motions, scene, placement)
+    attrs["placement"] = asdict(placement)
     return demo_from_targets(scene, times, poses, source=str(video), attrs=attrs, datasets=datasets)

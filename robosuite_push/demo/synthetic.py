@@ -23,7 +23,9 @@ The steps (each a function here, composed by :func:`make_synthetic_demo`):
    the ground truth, since it is what is rendered.
 4. :func:`render_frames` and :func:`write_video`: each frame's ``qpos``, ``sim.forward()``,
    render, MPEG-4 part 2 (``cv2.VideoWriter``, ``mp4v``); every few frames a segmentation render
-   checks that nothing hides the tag (:func:`tag_visible_fraction`).
+   checks that nothing hides the top tag (:func:`tag_visible_fraction`). Optionally a tag is hidden
+   on purpose for a stretch of frames (:attr:`SyntheticConfig.occlusions`: its plate sunk into the
+   box) and every frame blurred and made noisy (:func:`degrade`), to test the extraction.
 5. :func:`camera_intrinsics`: the camera file, from the MuJoCo camera's vertical field of view.
 
 Conventions (DESIGN.md): SI units (degrees only in ``*_deg`` fields), world frame = robosuite's,
@@ -41,7 +43,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator
 
 import cv2
 import numpy as np
@@ -54,9 +56,13 @@ from robosuite_push.demo.placement import Placement
 from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import InputError
 
-#: The box of the synthetic demo: extents (m), one 0.08 m tag (id 0) centred on the top face.
+#: The box of the synthetic demo: extents (m); a 0.08 m tag (id 0) centred on the top face and a
+#: 0.07 m tag (id 1) on the side that faces the camera (the box's −y face).
 BOX_SIZE = (0.20, 0.14, 0.12)
-BOX_TAGS = (TagPlacement(tag_id=0, face="+z", size=0.08),)
+BOX_TAGS = (TagPlacement(tag_id=0, face="+z", size=0.08), TagPlacement(tag_id=1, face="-y", size=0.07))
+
+#: Thickness of PushBox's tag plates (the printed face stands this far proud of the box face), m.
+TAG_PLATE_THICKNESS = 2e-4
 
 #: What the demo declares (and the imitation's search env uses): 0.5 kg, friction 0.5.
 NOMINAL_SCENE = SceneConfig(box_size=BOX_SIZE, box_mass=0.5, tags=BOX_TAGS)
@@ -144,10 +150,15 @@ class SyntheticConfig:
         profile: the push.
         camera: the camera.
         n_frames: video frames (at ``camera.fps``), from the first push step.
-        seed: seeds the start-yaw and contact-offset jitter and the tremor's phases.
+        seed: seeds the start-yaw and contact-offset jitter, the tremor's phases and the image noise.
         yaw_jitter_deg: half-width of the uniform jitter of the box's start yaw, degrees.
         offset_jitter_m: half-width of the uniform jitter of the contact offset, metres.
         placement: where :func:`demo_from_video` puts the path on the robot's table.
+        occlusions: ``(tag_id, first_frame, last_frame)`` ranges (inclusive) in which that tag is
+            hidden (its plate sunk into the box: the face shows the box's colour there).
+        blur_sigma_px: Gaussian blur of every rendered frame (standard deviation, pixels; 0: none).
+        noise_std: additive Gaussian image noise (standard deviation, grey levels; 0: none).
+        motion: the extraction's motion model (``"auto"``, ``"planar"`` or ``"full"``).
     """
 
     hidden_scene: SceneConfig = HIDDEN_SCENE
@@ -161,6 +172,10 @@ class SyntheticConfig:
     yaw_jitter_deg: float = 2.0
     offset_jitter_m: float = 0.0005
     placement: Placement = field(default_factory=Placement)
+    occlusions: tuple[tuple[int, int, int], ...] = ()
+    blur_sigma_px: float = 0.0
+    noise_std: float = 0.0
+    motion: str = "auto"
 
     def __post_init__(self) -> None:
         if self.n_frames < 2:
@@ -347,6 +362,37 @@ def error_summary(position: np.ndarray, yaw: np.ndarray) -> dict[str, float]:
     }
 
 
+def synthetic_layout(config: SyntheticConfig):
+    """The box layout the synthetic video shows: the hidden scene's tags on its box, the tag
+    plates' thickness included (the printed faces stand 0.2 mm proud of the box)."""
+    from robosuite_push.vision.layout import BoxLayout
+
+    return BoxLayout.from_scene(config.hidden_scene, tag_thickness_m=TAG_PLATE_THICKNESS)
+
+
+def camera_box_poses(box_poses: np.ndarray, t_world_cam: np.ndarray) -> np.ndarray:
+    """(F, 4, 4) box poses in the camera's OpenCV frame from world poses (F, 7)."""
+    from robosuite_push.vision import invert_transforms, poses_to_matrices
+
+    return invert_transforms(t_world_cam) @ poses_to_matrices(box_poses)
+
+
+def camera_frame_errors(estimated: np.ndarray, truth_world: np.ndarray, t_world_cam: np.ndarray) -> dict[str, float]:
+    """Errors of estimated camera-frame box poses (F, 4, 4) against the truth (world poses (F, 7)
+    seen from a camera at ``t_world_cam``): box-centre distance (mm) and rotation angle (deg),
+    mean and max."""
+    truth = camera_box_poses(truth_world, t_world_cam)
+    pos = np.linalg.norm(estimated[:, :3, 3] - truth[:, :3, 3], axis=1)
+    rel = np.einsum("fji,fjk->fik", estimated[:, :3, :3], truth[:, :3, :3])
+    ang = np.arccos(np.clip(0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0), -1.0, 1.0))
+    return {
+        "camera_mean_position_error_mm": float(1000 * pos.mean()),
+        "camera_max_position_error_mm": float(1000 * pos.max()),
+        "camera_mean_rotation_error_deg": float(np.degrees(ang.mean())),
+        "camera_max_rotation_error_deg": float(np.degrees(ang.max())),
+    }
+
+
 # --------------------------------------------------------------------------- simulation
 
 
@@ -523,37 +569,73 @@ def frame_times(config: SyntheticConfig) -> np.ndarray:
     return np.arange(config.n_frames) / float(config.camera.fps)
 
 
+def hidden_tags(config: SyntheticConfig, frame: int) -> set[int]:
+    """Ids of the tags hidden in ``frame`` (:attr:`SyntheticConfig.occlusions`)."""
+    return {t for t, a, b in config.occlusions if a <= frame <= b}
+
+
 def render_frames(
     env,
     qpos_frames: np.ndarray,
     camera: CameraSetup,
     visibility: list[tuple[int, float]] | None = None,
     every: int = 1,
+    hidden: "Callable[[int], set[int]] | None" = None,
 ) -> Iterator[np.ndarray]:
     """Render each row of ``qpos_frames`` (F, nq) from ``camera``: (H, W, 3) RGB uint8, upright.
 
     Only positions are set (velocities zeroed): rendering needs ``sim.forward()`` only. If
-    ``visibility`` is a list, ``(frame index, tag_visible_fraction)`` is appended to it for every
-    ``every``-th frame and the last one (each costs one more, segmentation, render).
+    ``visibility`` is a list, ``(frame index, tag_visible_fraction)`` of the first tag is appended
+    to it for every ``every``-th frame and the last one (each costs one more, segmentation,
+    render), except in frames where that tag is hidden on purpose. ``hidden(j)``: ids of the tags
+    to hide in frame ``j`` (their plates are sunk into the box for that frame).
     """
     sim = env.sim
+    scene = env.scene
+    plates = {t.tag_id: sim.model.geom_name2id(f"{env.box.name}_tag{t.tag_id}_vis") for t in scene.tags}
+    plate_pos = {t: np.array(sim.model.geom_pos[g]) for t, g in plates.items()}
+    inward = {}
+    for t in scene.tags:
+        from robosuite_push.env.push_box import tag_pose_in_box
+
+        _, rot = tag_pose_in_box(t, np.asarray(scene.box_size, dtype=float))
+        inward[t.tag_id] = -rot[:, 2] * 0.01  # 1 cm into the box
     if visibility is not None:
-        scene = env.scene
         tag = scene.tags[0]
-        tag_geom = sim.model.geom_name2id(f"{env.box.name}_tag{tag.tag_id}_vis")
+        tag_geom = plates[tag.tag_id]
         cam_id = sim.model.camera_name2id(camera.name)
         t_world_cam = camera_to_world_opencv(sim.model.cam_pos[cam_id], sim.model.cam_quat[cam_id])
         k = camera_intrinsics(camera, tag.size, tag.tag_id).matrix
     last = len(qpos_frames) - 1
-    for j, q in enumerate(qpos_frames):
-        sim.data.qpos[:] = q
-        sim.data.qvel[:] = 0.0
-        sim.forward()
-        if visibility is not None and (j % every == 0 or j == last):
-            seg = sim.render(width=camera.width, height=camera.height, camera_name=camera.name, segmentation=True)[::-1]
-            corners = tag_corners_world(np.array(sim.data.qpos[env.box_qpos_adr : env.box_qpos_adr + 7]), scene)
-            visibility.append((j, tag_visible_fraction(seg, tag_geom, project_points(corners, t_world_cam, k))))
-        yield sim.render(width=camera.width, height=camera.height, camera_name=camera.name)[::-1]
+    try:
+        for j, q in enumerate(qpos_frames):
+            gone = hidden(j) if hidden is not None else set()
+            for t, g in plates.items():
+                sim.model.geom_pos[g] = plate_pos[t] + (inward[t] if t in gone else 0.0)
+            sim.data.qpos[:] = q
+            sim.data.qvel[:] = 0.0
+            sim.forward()
+            check = visibility is not None and (j % every == 0 or j == last) and scene.tags[0].tag_id not in gone
+            if check:
+                seg = sim.render(width=camera.width, height=camera.height, camera_name=camera.name, segmentation=True)[::-1]
+                corners = tag_corners_world(np.array(sim.data.qpos[env.box_qpos_adr : env.box_qpos_adr + 7]), scene)
+                visibility.append((j, tag_visible_fraction(seg, tag_geom, project_points(corners, t_world_cam, k))))
+            yield sim.render(width=camera.width, height=camera.height, camera_name=camera.name)[::-1]
+    finally:
+        for t, g in plates.items():
+            sim.model.geom_pos[g] = plate_pos[t]
+
+
+def degrade(frames: Iterable[np.ndarray], blur_sigma_px: float, noise_std: float, rng: np.random.Generator) -> Iterator[np.ndarray]:
+    """Frames blurred (Gaussian, ``blur_sigma_px``) and with additive Gaussian noise
+    (``noise_std`` grey levels, from ``rng``), clipped to uint8; unchanged when both are 0."""
+    for frame in frames:
+        if blur_sigma_px > 0:
+            frame = cv2.GaussianBlur(frame, (0, 0), blur_sigma_px)
+        if noise_std > 0:
+            noisy = frame.astype(np.float32) + rng.normal(0.0, noise_std, frame.shape).astype(np.float32)
+            frame = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        yield frame
 
 
 def tag_corners_world(box_pose: np.ndarray, scene: SceneConfig, shrink: float = 0.9) -> np.ndarray:
@@ -639,6 +721,7 @@ class SyntheticResult:
         frame_errors: :func:`error_summary` of the extracted per-frame motion vs the truth.
         target_errors: the same for the demo's placed 20 Hz targets vs the placed truth.
         timings_s: seconds per stage.
+        trajectory: the extraction (:class:`~robosuite_push.vision.trajectory.BoxTrajectory`).
     """
 
     demo: Demo
@@ -649,6 +732,7 @@ class SyntheticResult:
     frame_errors: dict[str, float]
     target_errors: dict[str, float]
     timings_s: dict[str, float]
+    trajectory: Any = None
 
 
 def output_paths(demo_path: str | Path) -> dict[str, Path]:
@@ -675,9 +759,12 @@ def make_synthetic_demo(
 
     Writes ``demo_path`` (hdf5), the video and the camera file beside it (:func:`output_paths`).
     The demo is :func:`~robosuite_push.demo.make.demo_from_video` of the video with the
-    *nominal* scene, plus datasets ``truth/box_poses`` (F, 7) (world frame of the rendering scene)
-    and ``truth/times`` (F,), and the attribute ``synthetic`` (hidden dynamics, push, camera, seed,
-    extraction errors).
+    *nominal* scene (the tags found through :func:`synthetic_layout`, which knows PushBox's plate
+    thickness), plus datasets ``truth/box_poses`` (F, 7) (world frame of the rendering scene),
+    ``truth/camera_box_poses`` (F, 4, 4) (the same in the camera's OpenCV frame) and
+    ``truth/times`` (F,), and the attribute ``synthetic`` (hidden dynamics, push, camera, seed,
+    occlusions and image degradation, extraction errors: of the motion relative to the start and
+    of the box pose in the camera frame).
 
     Every ``visibility_every``-th frame (and the last) is checked by a segmentation render: nothing
     may hide the tag (:data:`MIN_TAG_VISIBLE`).
@@ -690,7 +777,7 @@ def make_synthetic_demo(
     from robosuite_push.outputs.files import atomic_path
 
     from robosuite_push.demo.make import demo_from_video
-    from robosuite_push.vision import TagTrack, interpolate_gaps, relative_box_motion, tag_to_box_transform
+    from robosuite_push.vision.extract import extract_trajectory
 
     paths = output_paths(demo_path)
     if not paths["demo"].parent.is_dir():
@@ -722,9 +809,11 @@ def make_synthetic_demo(
         cam = config.camera
         visibility: list[tuple[int, float]] = []
         with atomic_path(paths["video"]) as tmp:
-            frames = render_frames(env, qpos_frames, cam, visibility, every=visibility_every)
+            frames = render_frames(env, qpos_frames, cam, visibility, every=visibility_every,
+                                   hidden=lambda j: hidden_tags(config, j))
+            frames = degrade(frames, config.blur_sigma_px, config.noise_std, np.random.default_rng([config.seed, 7]))
             n = write_video(tmp, frames, cam.fps, (cam.width, cam.height))
-            worst = min(visibility, key=lambda v: v[1])
+            worst = min(visibility, key=lambda v: v[1]) if visibility else (-1, 1.0)
             if worst[1] < MIN_TAG_VISIBLE:
                 raise InputError(
                     f"{paths['video']}: the tag is hidden or out of view in frame {worst[0]} "
@@ -738,23 +827,17 @@ def make_synthetic_demo(
     intrinsics = camera_intrinsics(cam, tag.size, tag.tag_id)
     with atomic_path(paths["camera"]) as tmp:
         tmp.write_text(json.dumps(intrinsics.to_dict(), indent=2) + "\n")
-    demo = demo_from_video(paths["video"], paths["camera"], config.nominal_scene, config.placement)
+    layout = synthetic_layout(config)
+    traj = extract_trajectory(paths["video"], paths["camera"], config.nominal_scene, layout=layout, motion=config.motion)
+    demo = demo_from_video(paths["video"], paths["camera"], config.nominal_scene, config.placement, trajectory=traj)
     lap("video_to_demo")
 
-    # Extraction accuracy: the demo's own detections, through the same chain, against the truth.
-    track = TagTrack(
-        camera_poses=demo.datasets["tag/camera_poses"],
-        detected=demo.datasets["tag/detected"],
-        reprojection_error_px=demo.datasets["tag/reprojection_error_px"],
-        times=demo.datasets["tag/times"],
-        fps=cam.fps,
-        video_name=paths["video"].name,
-        video_sha256=str(demo.attrs["video_sha256"]),
-        tag_id=tag.tag_id,
-        tag_size_m=tag.size,
-    )
-    motions = relative_box_motion(interpolate_gaps(track), tag_to_box_transform(np.asarray(config.nominal_scene.box_size)))
-    frame_errors = error_summary(*motion_errors(motions, relative_truth(truth)))
+    # Extraction accuracy against the truth: the motion relative to the start, and the box pose in
+    # the camera frame.
+    position, quat = camera_pose(config)
+    t_world_cam = camera_to_world_opencv(position, quat)
+    frame_errors = error_summary(*motion_errors(traj.motion, relative_truth(truth)))
+    frame_errors.update(camera_frame_errors(traj.camera_poses, truth, t_world_cam))
     # The placed targets against the truth placed the same way: P_0* · B_0⁻¹ B(t) at the target times.
     from robosuite_push.vision import poses_to_matrices
 
@@ -762,7 +845,6 @@ def make_synthetic_demo(
     placed_truth = poses_to_matrices(demo.target_poses[0]) @ relative_truth(truth_targets)
     target_errors = error_summary(*motion_errors(poses_to_matrices(demo.target_poses), placed_truth))
 
-    position, quat = camera_pose(config)
     demo.attrs["synthetic"] = {
         "seed": config.seed,
         "hidden_scene": config.hidden_scene.to_dict(),
@@ -788,16 +870,21 @@ def make_synthetic_demo(
             "T_world_camera_opencv": camera_to_world_opencv(position, quat).tolist(),
         },
         "frames_rendered": n,
+        "occlusions": [list(o) for o in config.occlusions],
+        "blur_sigma_px": config.blur_sigma_px,
+        "noise_std": config.noise_std,
+        "tag_plate_thickness_m": TAG_PLATE_THICKNESS,
         "tag_visible_fraction_min": worst[1],
         "tag_visibility_checked_frames": len(visibility),
         "extraction_error_frames": frame_errors,
         "extraction_error_targets": target_errors,
     }
     demo.datasets["truth/box_poses"] = truth
+    demo.datasets["truth/camera_box_poses"] = camera_box_poses(truth, t_world_cam)
     demo.datasets["truth/times"] = times
     demo.datasets["truth/control_box_poses"] = recording.box_poses
     demo.datasets["truth/control_times"] = recording.times
     demo.datasets["truth/push_forces"] = recording.forces
     write_demo(paths["demo"], demo)
     lap("write")
-    return SyntheticResult(demo, paths, recording, times, truth, frame_errors, target_errors, timings)
+    return SyntheticResult(demo, paths, recording, times, truth, frame_errors, target_errors, timings, traj)

@@ -1,5 +1,15 @@
 """Camera intrinsics and the tag description that goes with a video.
 
+Three kinds of camera file are read (:func:`load_camera`, which tells them by their content): the
+project's JSON (below), an OpenCV calibration file (``cv2.FileStorage`` YAML or XML with
+``camera_matrix``, ``distortion_coefficients``, ``image_width``, ``image_height``) and a ROS
+``camera_info`` YAML (``camera_matrix``/``distortion_coefficients`` maps with ``data`` lists as the
+``camera_calibration`` package writes them, or a ``sensor_msgs/CameraInfo`` message with ``K``,
+``D``, ``width``, ``height``; ROS 2's lower-case ``k``, ``d`` too). The last two carry no tag size
+or id: those come from the caller (command-line options or the box layout). Lens distortion
+(OpenCV's model, ``plumb_bob`` / ``rational_polynomial`` in ROS) is removed from every frame
+before detection.
+
 The project's camera file is a JSON object, e.g.::
 
     {"image_width": 640, "image_height": 480,
@@ -34,11 +44,13 @@ _DISTORTION_LENGTHS = (4, 5, 8, 12, 14)
 
 
 def _is_number(value: Any) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, (bool, np.bool_))
-        and math.isfinite(value)
-    )
+    """A finite real number (not a bool; an integer too large for a float is not)."""
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def _is_integer(value: Any) -> bool:
@@ -243,11 +255,27 @@ def _validate(data: dict[str, Any], source: str) -> dict[str, Any]:
     }
 
 
-def load_camera(path: str | Path) -> CameraIntrinsics:
-    """Read the project's camera JSON file (format in this module's docstring).
+def load_camera(
+    path: str | Path,
+    *,
+    tag_size_m: float | None = None,
+    tag_id: int | None = None,
+    fps: float | None = None,
+    default_tag_size_m: float | None = None,
+    default_tag_id: int | None = None,
+) -> CameraIntrinsics:
+    """Read a camera file: the project's JSON (module docstring), an OpenCV calibration file
+    (``cv2.FileStorage`` YAML or XML with ``camera_matrix`` and ``distortion_coefficients``, as
+    OpenCV's calibration samples write) or a ROS ``camera_info`` YAML (the ``camera_calibration``
+    package's file with ``camera_matrix: {rows, cols, data}``, or a ``sensor_msgs/CameraInfo``
+    message with ``K``/``k``, ``D``/``d``, ``width``, ``height``). The format is told by the content.
 
-    Every problem (missing file, not JSON, not an object, missing or invalid field) raises
-    :class:`InputError` with a one-line message naming the file.
+    ``tag_size_m``, ``tag_id`` and ``fps`` override the file's values; ``default_tag_size_m`` and
+    ``default_tag_id`` are used when the file has none (OpenCV and ROS files never do; the
+    project's JSON must give ``tag_size_m`` itself, only its ``tag_id`` defaults). Every
+    problem (missing file, unreadable, missing or invalid field, e.g. a non-positive focal length,
+    a skewed camera matrix, a fisheye model) raises :class:`InputError` with a one-line message
+    naming the file.
     """
     path = Path(path)
     name = str(path)
@@ -256,13 +284,160 @@ def load_camera(path: str | Path) -> CameraIntrinsics:
     if not path.is_file():
         raise InputError(f"{name}: not a file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError(f"{name}: not a JSON file (not UTF-8 text)") from None
+        raw = path.read_bytes()
     except OSError as exc:
         raise InputError(f"{name}: cannot read ({exc.strerror or exc})") from None
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{name}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        kind = "JSON" if path.suffix.lower() == ".json" else "camera"
+        raise InputError(f"{name}: not a {kind} file (not UTF-8 text)") from None
+    stripped = text.lstrip("\ufeff \t\r\n")
+    is_json = path.suffix.lower() == ".json" or stripped.startswith(("{", "["))
+    if not stripped and not is_json:
+        raise InputError(f"{name}: empty file")
+    if is_json:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{name}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        except RecursionError:
+            raise InputError(f"{name}: not valid JSON (nested too deeply)") from None
+        if not isinstance(data, Mapping):
+            raise InputError(f"{name}: expected a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        defaults = {"tag_id": default_tag_id}  # the project's JSON must give its tag size itself
+    else:
+        data = _read_calibration(stripped, name)
+        defaults = {"tag_size_m": default_tag_size_m, "tag_id": default_tag_id}
+    for key, value in (("tag_size_m", tag_size_m), ("tag_id", tag_id)):
+        if value is not None:
+            data[key] = value
+        elif data.get(key) is None and defaults.get(key) is not None:
+            data[key] = defaults[key]
+    if fps is not None:
+        data["fps"] = fps
+    if not is_json and data.get("tag_size_m") is None:
+        raise InputError(f"{name}: no tag size (the file has none: give the tag size, e.g. --tag-size, or a layout)")
     return CameraIntrinsics.from_dict(data, source=name)
+
+
+def _fs_values(node) -> list[float] | None:
+    """Numbers of a FileStorage node: an ``opencv-matrix``, a ``{rows, cols, data}`` map or a list."""
+    if node is None or node.empty():
+        return None
+    if node.isMap():
+        if "dt" in node.keys():  # an opencv-matrix
+            import cv2
+
+            try:
+                mat = node.mat()
+            except cv2.error:
+                return None
+            return None if mat is None else [float(v) for v in np.asarray(mat, dtype=float).ravel()]
+        data = node.getNode("data")
+        return _fs_values(data) if not data.empty() else None
+    if node.isSeq():
+        out = []
+        for i in range(node.size()):
+            item = node.at(i)
+            if not (item.isReal() or item.isInt()):
+                return None
+            out.append(float(item.real()))
+        return out
+    if node.isReal() or node.isInt():
+        return [float(node.real())]
+    return None
+
+
+def _read_calibration(text: str, name: str) -> dict[str, Any]:
+    """The camera fields of an OpenCV calibration file or a ROS camera_info YAML."""
+    import cv2
+
+    if text.startswith("<"):
+        content = text
+    else:
+        lines = text.splitlines()
+        if lines and lines[0].startswith("%YAML"):
+            lines = lines[1:]
+        # first YAML document only (``rostopic echo`` ends each message with ``---``)
+        docs, cur = [], []
+        for line in lines:
+            if line.strip() in ("---", "...") or line.startswith("--- "):
+                docs.append(cur)
+                cur = []
+            else:
+                cur.append(line)
+        docs.append(cur)
+        body = next((d for d in docs if any(x.strip() and not x.lstrip().startswith("#") for x in d)), [])
+        content = "%YAML:1.0\n---\n" + "\n".join(body) + "\n"
+    level = cv2.getLogLevel()
+    cv2.setLogLevel(0)
+    try:
+        fs = cv2.FileStorage(content, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
+    except (cv2.error, SystemError) as exc:
+        detail = str(exc.__cause__ or exc).strip().splitlines()[-1]
+        detail = detail.split("in function", 1)[-1].strip(" '")
+        raise InputError(f"{name}: not a camera file (neither JSON nor a readable OpenCV/ROS calibration "
+                         f"YAML/XML: {detail})") from None
+    finally:
+        cv2.setLogLevel(level)
+    try:
+        return _read_storage(fs, name)
+    except (cv2.error, SystemError):  # damaged content that FileStorage opened but cannot read
+        raise InputError(f"{name}: not a readable calibration file (damaged OpenCV/ROS YAML or XML)") from None
+    finally:
+        fs.release()
+
+
+def _read_storage(fs, name: str) -> dict[str, Any]:
+    """The camera fields of an opened ``cv2.FileStorage``."""
+    if not fs.isOpened():
+        raise InputError(f"{name}: not a camera file (neither JSON nor an OpenCV/ROS calibration YAML/XML)")
+    root = fs.root()
+    keys = set(root.keys()) if root.isMap() else set()
+
+    def node(*names):
+        for n in names:
+            if n in keys:
+                return fs.getNode(n)
+        return None
+
+    k_node = node("camera_matrix", "cameraMatrix", "K", "k", "intrinsic_matrix")
+    if k_node is None:
+        raise InputError(f"{name}: no camera matrix (expected 'camera_matrix', or 'K' in a ROS camera_info)")
+    k = _fs_values(k_node)
+    if k is None or len(k) != 9 or not all(math.isfinite(v) for v in k):
+        raise InputError(f"{name}: the camera matrix must be 3x3 numbers")
+    k = np.array(k).reshape(3, 3)
+    if abs(k[0, 1]) > 1e-9 * max(abs(k[0, 0]), 1.0):
+        raise InputError(f"{name}: skewed camera matrix (K[0][1] = {k[0, 1]:g}) not supported")
+    if not np.allclose(k[2], [0.0, 0.0, 1.0]) or k[1, 0] != 0:
+        raise InputError(f"{name}: not a camera matrix (its last row must be 0 0 1)")
+    model_node = node("distortion_model")
+    model = model_node.string() if model_node is not None else ""
+    if model and model not in ("plumb_bob", "rational_polynomial", "radtan", "none", ""):
+        raise InputError(f"{name}: distortion model {model!r} not supported (plumb_bob, rational_polynomial)")
+    d_node = node("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "d")
+    dist = _fs_values(d_node) if d_node is not None else []
+    if dist is None:
+        raise InputError(f"{name}: the distortion coefficients must be a list of numbers")
+    if len(dist) == 0:
+        dist = [0.0] * 5
+    w_node, h_node = node("image_width", "width"), node("image_height", "height")
+    if w_node is None or h_node is None:
+        raise InputError(f"{name}: missing the image size ('image_width'/'image_height' or 'width'/'height')")
+    data: dict[str, Any] = {
+        "image_width": w_node.real(),
+        "image_height": h_node.real(),
+        "fx": float(k[0, 0]),
+        "fy": float(k[1, 1]),
+        "cx": float(k[0, 2]),
+        "cy": float(k[1, 2]),
+        "distortion": dist,
+    }
+    for key in ("fps", "tag_size_m", "tag_id"):
+        n = node(key)
+        if n is not None and (n.isReal() or n.isInt()):
+            data[key] = n.real()
+    return data
