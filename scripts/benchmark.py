@@ -63,8 +63,16 @@ def worker_throughput(repeats: int, batch: int = 32) -> dict:
     pushes = [params.to_push(rng.uniform(-1, 1, 3), ctx) for _ in range(batch)]
     targets = np.tile(env.box_pose, (1, 1))
     out = {}
-    evaluators = {w: make_evaluator(lambda: StateCloningWrapper(make_env(info)), w, geometry, 20.0)
-                  for w in (1, 2)}
+    evaluators = {}
+    rss_before = _rss_mb()
+    evaluators[1] = make_evaluator(lambda: StateCloningWrapper(make_env(info)), 1, geometry, 20.0)
+    rss_one = _rss_mb()
+    evaluators[2] = make_evaluator(lambda: StateCloningWrapper(make_env(info)), 2, geometry, 20.0)
+    rss_two = _rss_mb()
+    # Memory one worker adds: its search env, compiled stepper and buffers (the 2-worker pool
+    # builds two of them). The first env of a process also pays for robosuite's imports.
+    out["rss_per_worker_mb"] = (rss_two - rss_one) / 2
+    out["rss_first_worker_mb"] = rss_one - rss_before
     times = {w: [] for w in evaluators}
     for _ in range(repeats):
         for w, ev in evaluators.items():
@@ -77,15 +85,35 @@ def worker_throughput(repeats: int, batch: int = 32) -> dict:
     return out
 
 
+def _rss_mb() -> float:
+    """This process's resident memory now, MB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
 def detector_throughput(repeats: int) -> dict:
-    """Our tracker and pupil-apriltags on the same decoded grayscale frames of the real video."""
+    """Our detector and pupil-apriltags on the same decoded grayscale frames of the real video.
+
+    Ours: :class:`~robosuite_push.vision.detect.MultiTagTracker` with the real box's layout (tags 0
+    and 2; every tag found is refined from its edges and its code checked), then each tag's pose
+    (IPPE); pupil-apriltags: ``detect`` with its defaults (1 thread, ``quad_decimate=2``) and
+    ``estimate_tag_pose``. Decoding (and the grayscale conversion) is timed separately, once.
+    Repeats alternate between the two so that a busy machine slows both alike; medians.
+    Accuracy of both on the same frames: tag 0's pose against the reference poses of the AprilTag C
+    library (the folder's convention: ``R_ref = R_opencv · diag(-1, 1, -1)``).
+    """
+    import json as _json
+
     import cv2
     import numpy as np
 
-    from robosuite_push.vision import TagTracker, load_camera
+    from robosuite_push.vision import MultiTagTracker, load_camera, load_layout, tag_pose_candidates
 
     video = REAL / "pushing_straight.mp4"
     camera = load_camera(REAL / "camera.json")
+    layout = load_layout(ROOT / "demos" / "scenes" / "real_straight_layout.json")
     start = time.perf_counter()
     cap = cv2.VideoCapture(str(video))
     frames = []
@@ -100,23 +128,81 @@ def detector_throughput(repeats: int) -> dict:
         from pupil_apriltags import Detector
     except ImportError:
         Detector = None
-    ours, peer = [], []
     peer_detector = Detector(families="tag36h11", nthreads=1) if Detector else None
     params = (camera.fx, camera.fy, camera.cx, camera.cy)
-    found = 0
+    K = camera.matrix
+    sizes = {t.tag_id: t.size for t in layout.tags}
+
+    def ours_run():
+        tracker = MultiTagTracker(layout.tag_ids, camera, layout)
+        rows = []
+        for g in frames:
+            hits = tracker.find_all(g)
+            rows.append({t: tag_pose_candidates(h.corners, sizes[t], K)[0][0] for t, h in hits.items()})
+        return rows
+
+    def peer_run():
+        rows = []
+        for g in frames:
+            dets = peer_detector.detect(g, estimate_tag_pose=True, camera_params=params, tag_size=camera.tag_size_m)
+            rows.append({d.tag_id: d for d in dets})
+        return rows
+
+    ours_run()  # warm-up: numba's compiled kernels load on first use
+    ours, peer = [], []
+    rows = peer_rows = None
     for _ in range(repeats):
-        tracker = TagTracker(camera.tag_id)
         t = time.perf_counter()
-        found = sum(tracker.find(g) is not None for g in frames)
+        rows = ours_run()
         ours.append(time.perf_counter() - t)
         if peer_detector is not None:
             t = time.perf_counter()
-            for g in frames:
-                peer_detector.detect(g, estimate_tag_pose=True, camera_params=params, tag_size=camera.tag_size_m)
+            peer_rows = peer_run()
             peer.append(time.perf_counter() - t)
     out["detector_fps"] = len(frames) / float(np.median(ours))
-    out["detected_frames"] = int(found)
+    out["detected_frames"] = int(sum(camera.tag_id in r for r in rows))
+    out["detected_frames_per_tag"] = {str(t): int(sum(t in r for r in rows)) for t in layout.tag_ids}
     out["peer_detector_fps"] = len(frames) / float(np.median(peer)) if peer else None
+
+    ref_path = REAL / "reference_tag_poses.json"
+    if ref_path.exists():
+        ref = np.array(_json.loads(ref_path.read_text()))[: len(frames)]
+
+        def agreement(poses):
+            ok = [i for i, p in enumerate(poses) if p is not None]
+            if not ok:
+                return None, None, 0
+            p = np.stack([poses[i] for i in ok])
+            r = ref[ok]
+            mm = 1000 * np.linalg.norm(p[:, :3, 3] - r[:, :3, 3], axis=1)
+            rel = np.swapaxes(p[:, :3, :3], 1, 2) @ r[:, :3, :3]
+            deg = np.degrees(np.arccos(np.clip(0.5 * (np.trace(rel, axis1=1, axis2=2) - 1), -1, 1)))
+            return float(mm.mean()), float(deg.mean()), len(ok)
+
+        flip = np.diag([-1.0, 1.0, -1.0])
+        ours_poses = []
+        for r in rows:
+            if camera.tag_id in r:
+                p = r[camera.tag_id].copy()
+                p[:3, :3] = p[:3, :3] @ flip
+                ours_poses.append(p)
+            else:
+                ours_poses.append(None)
+        mm, deg, n = agreement(ours_poses)
+        out.update(detector_ref_mean_mm=mm, detector_ref_mean_deg=deg)
+        if peer_rows is not None:
+            peer_poses = []
+            for r in peer_rows:
+                d = r.get(camera.tag_id)
+                if d is None:
+                    peer_poses.append(None)
+                    continue
+                p = np.eye(4)
+                p[:3, :3], p[:3, 3] = d.pose_R, d.pose_t.ravel()
+                peer_poses.append(p)
+            # pupil's tag frame is the AprilTag library's turned about z; compare positions only
+            mm_p, _, n_p = agreement(peer_poses)
+            out.update(peer_ref_mean_mm=mm_p, peer_detected_frames=n_p)
     return out
 
 
@@ -187,7 +273,10 @@ def main() -> int:
         "decode_fps": detect["decode_fps"],
         "imitate_default_wall_s": imitate.get("imitate_default_wall_s"),
         "default_demo_duration_s": imitate.get("default_demo_duration_s"),
-        "peak_rss_mb_per_worker": max(peak_rss_mb / 2, imitate.get("imitate_peak_rss_mb", 0.0) / 2),
+        "peak_rss_mb_per_worker": workers["rss_per_worker_mb"],
+        "first_worker_rss_mb": workers["rss_first_worker_mb"],
+        "process_peak_rss_mb": peak_rss_mb,
+        "imitate_peak_rss_mb": imitate.get("imitate_peak_rss_mb"),
         "machine": machine(),
         "repeats": repeats,
     }
@@ -241,7 +330,13 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 | `imitate.py` on the default demo, default settings, wall time | {fmt(f['imitate_default_wall_s'], '.1f')} s |
 | the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
 | wall time / demo duration | {fmt(ratio, '.2f')} |
-| peak memory per worker (process peak RSS / workers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
+| memory one search worker adds (its env, stepper, buffers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
+| the first env of a process (robosuite's imports, MuJoCo, numba) | {fmt(f['first_worker_rss_mb'])} MB |
+| peak RSS of `imitate.py` on the default demo (1 worker) | {fmt(f['imitate_peak_rss_mb'])} MB |
+
+Workers are threads in one process: the compiled control step releases the GIL, so two search
+envs step at once on two cores without copying snapshots between processes, and a worker costs
+only its env. (A process per worker would carry robosuite's whole import, ~0.7 GB, each.)
 
 Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
 """
