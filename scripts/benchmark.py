@@ -318,7 +318,7 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 
 | detector | frames/s |
 |---|---:|
-| ours (`cv2.aruco` AprilTag refinement, tracked window) | {fmt(f['detector_fps'])} |
+| ours (tags tracked where predicted, edge-fitted corners, every tag of the box, with pose) | {fmt(f['detector_fps'])} |
 | `pupil-apriltags` (AprilTag 3 C library, 1 thread, with pose) | {fmt(f['peer_detector_fps'])} |
 | ratio | {fmt(f['detector_to_peer_ratio'], '.2f')} |
 | video decoding alone (OpenCV) | {fmt(f['decode_fps'])} |
