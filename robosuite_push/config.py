@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,6 +22,35 @@ from robosuite_push.errors import InputError
 
 #: Box faces by outward normal in the box frame.
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def _is_number(value: Any) -> bool:
+    """A finite real number (not a bool, not a string; an int too large for a float is not)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, (numbers.Integral)) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_vector(name: str, value: Any, n: int, low: float | None = None, high: float | None = None,
+                  strict: bool = True, what: str | None = None) -> None:
+    """Raise :class:`InputError` unless ``value`` is ``n`` finite numbers (each ``> low`` (or ``>=``
+    unless ``strict``) and ``<= high``)."""
+    ok = (isinstance(value, (tuple, list, np.ndarray)) and len(value) == n
+          and all(_is_number(v) for v in value))
+    if ok and low is not None:
+        ok = all(v > low if strict else v >= low for v in value)
+    if ok and high is not None:
+        ok = all(v <= high for v in value)
+    if not ok:
+        shown = list(value) if isinstance(value, (tuple, np.ndarray)) else value
+        raise InputError(f"{name} must be {what or f'{n} finite numbers'}, got {shown!r}")
 
 
 @dataclass(frozen=True)
@@ -41,10 +73,15 @@ class TagPlacement:
     rotation_deg: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.face not in FACES:
+        if not _is_integer(self.tag_id) or self.tag_id < 0:
+            raise InputError(f"tag {self.tag_id!r}: tag_id must be a non-negative integer")
+        if not isinstance(self.face, str) or self.face not in FACES:
             raise InputError(f"tag {self.tag_id}: unknown face {self.face!r} (one of {', '.join(FACES)})")
-        if not self.size > 0:
-            raise InputError(f"tag {self.tag_id}: tag size must be positive, got {self.size}")
+        if not _is_number(self.size) or not self.size > 0:
+            raise InputError(f"tag {self.tag_id}: tag size must be a positive number, got {self.size!r}")
+        _check_vector(f"tag {self.tag_id}: offset", self.offset, 2)
+        if not _is_number(self.rotation_deg):
+            raise InputError(f"tag {self.tag_id}: rotation_deg must be a finite number, got {self.rotation_deg!r}")
 
 
 @dataclass(frozen=True)
@@ -72,14 +109,19 @@ class SceneConfig:
     tags: tuple[TagPlacement, ...] = (TagPlacement(),)
 
     def __post_init__(self) -> None:
-        if len(self.box_size) != 3 or not all(float(s) > 0 for s in self.box_size):
-            raise InputError(f"scene: box_size must be three positive lengths, got {list(self.box_size)}")
-        if not self.box_mass > 0:
-            raise InputError(f"scene: box_mass must be positive, got {self.box_mass}")
+        _check_vector("scene: box_size", self.box_size, 3, low=0.0, what="three positive lengths")
+        if not _is_number(self.box_mass) or not self.box_mass > 0:
+            raise InputError(f"scene: box_mass must be a positive number, got {self.box_mass!r}")
         for name in ("box_friction", "table_friction"):
-            value = getattr(self, name)
-            if len(value) != 3 or not all(float(v) >= 0 for v in value):
-                raise InputError(f"scene: {name} must be three non-negative numbers, got {list(value)}")
+            _check_vector(f"scene: {name}", getattr(self, name), 3, low=0.0, strict=False,
+                          what="three non-negative numbers")
+        _check_vector("scene: table_full_size", self.table_full_size, 3, low=0.0, what="three positive lengths")
+        _check_vector("scene: table_offset", self.table_offset, 3)
+        _check_vector("scene: box_rgba", self.box_rgba, 4, low=0.0, high=1.0, strict=False,
+                      what="four numbers in [0, 1]")
+        if not isinstance(self.tags, (tuple, list)) or not all(isinstance(t, TagPlacement) for t in self.tags):
+            raise InputError(f"scene: tags must be a list of tag placements, got {self.tags!r}")
+        object.__setattr__(self, "tags", tuple(self.tags))
 
     @property
     def table_top_z(self) -> float:
@@ -95,24 +137,40 @@ class SceneConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "scene") -> "SceneConfig":
+        """From a scene file's JSON object; any problem raises :class:`InputError` starting with ``source``."""
+        if not isinstance(data, Mapping):
+            raise InputError(f"{source}: expected a JSON object, got {type(data).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - known
         if unknown:
-            raise InputError(f"{source}: unknown scene field(s) {', '.join(sorted(unknown))}")
+            raise InputError(f"{source}: unknown scene field(s) {', '.join(map(repr, sorted(unknown)))}")
+        tag_fields = {f.name for f in dataclasses.fields(TagPlacement)}
         kwargs: dict[str, Any] = {}
         try:
             for key, value in data.items():
                 if key == "tags":
-                    kwargs[key] = tuple(TagPlacement(**_tuple_fields(t)) for t in value)
+                    if not isinstance(value, list):
+                        raise InputError(f"tags must be a list of tag placements, got {value!r}")
+                    tags = []
+                    for k, t in enumerate(value):
+                        if not isinstance(t, Mapping):
+                            raise InputError(f"tags[{k}]: expected an object, got {t!r}")
+                        extra = set(t) - tag_fields
+                        if extra:
+                            raise InputError(f"tags[{k}]: unknown field(s) {', '.join(map(repr, sorted(extra)))}")
+                        tags.append(TagPlacement(**_tuple_fields(t)))
+                    kwargs[key] = tuple(tags)
                 elif isinstance(value, list):
-                    kwargs[key] = tuple(float(v) for v in value)
+                    # numbers become floats; anything else is left for __post_init__ to refuse
+                    kwargs[key] = tuple(float(v) if _is_number(v) else v for v in value)
                 else:
                     kwargs[key] = value
             return cls(**kwargs)
         except InputError as err:
-            raise InputError(f"{source}: {err}") from None
-        except (TypeError, ValueError) as err:
-            raise InputError(f"{source}: invalid scene ({err})") from None
+            message = " ".join(str(err).split())
+            raise InputError(f"{source}: {message.removeprefix('scene: ')}") from None
+        except (TypeError, ValueError, OverflowError) as err:
+            raise InputError(f"{source}: invalid scene ({' '.join(str(err).split())})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> "SceneConfig":
@@ -122,14 +180,16 @@ class SceneConfig:
             raise InputError(f"{path}: scene file not found")
         try:
             data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
             raise InputError(f"{path}: not valid JSON ({err.__class__.__name__})") from None
+        except OSError as err:
+            raise InputError(f"{path}: cannot read ({err.strerror})") from None
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a JSON object")
         return cls.from_dict(data, source=str(path))
 
 
-def _tuple_fields(data: dict[str, Any]) -> dict[str, Any]:
+def _tuple_fields(data: Mapping[str, Any]) -> dict[str, Any]:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
 
 

@@ -72,12 +72,29 @@ class JobSettings:
 
 
 def check_output(out: Path, force: bool) -> None:
-    """Raise :class:`InputError` if ``out`` cannot take a result (holds one, or no parent)."""
+    """Raise :class:`InputError` if ``out`` cannot take a result (a file, holds one, no parent)."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: not a folder")
     if not force and any((out / name).exists() for name in OUTPUT_FILES):
         raise InputError(f"{out}: already holds results (use --force to overwrite)")
     parent = out.parent
     if not parent.is_dir() and not out.is_dir():
         raise InputError(f"{out}: folder {parent} does not exist")
+
+
+def check_demo_reachable(demo, source: str) -> None:
+    """Raise :class:`InputError` if the demo's target leaves the table or the Panda's reach."""
+    import numpy as np
+
+    from robosuite_push.config import SceneConfig
+    from robosuite_push.demo.placement import check_reachable
+    from robosuite_push.env.factory import make_env
+    from robosuite_push.imitation import dominant_push_axis
+
+    scene = SceneConfig.from_dict(demo.env_info["scene"], source=source)
+    env = make_env(demo.env_info)
+    base_xy = np.array(env.sim.data.body_xpos[env.sim.model.body_name2id("robot0_base")][:2])
+    check_reachable(demo.target_poses, scene, dominant_push_axis(demo.target_poses), base_xy, source)
 
 
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
@@ -95,7 +112,10 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     """
     demo_path, out = Path(demo_path), Path(out)
     check_output(out, force or resume)
+    if source_video is not None and not Path(source_video).is_file():
+        raise InputError(f"{source_video}: source video not found")
     demo = read_demo(demo_path)
+    check_demo_reachable(demo, str(demo_path))
     config = settings.imitation_config()
     method = make_method(settings.method, settings.samples)
     out.mkdir(parents=True, exist_ok=True)

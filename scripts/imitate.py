@@ -48,6 +48,8 @@ def main() -> int:
                         "the file the demo names, if it lies next to the demo)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
+    if args.source_video and not args.video:
+        parser.error("--source-video: only with --video")
 
     from robosuite_push.imitation import SimulationFault
     from robosuite_push.run import CHECKPOINT, JobSettings, run_job

@@ -17,6 +17,8 @@ sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, run  # noqa: E402
 
+NAMES = ("s_curve", "arc90")
+
 
 def main() -> int:
     parser = ArgumentParser(prog="make_curve_demos.py", description=__doc__.split("\n\n")[0])
@@ -28,16 +30,26 @@ def main() -> int:
     from robosuite_push.demo.io import write_demo
     from robosuite_push.demo.make import demo_from_targets
     from robosuite_push.demo.paths import arc, s_curve
+    from robosuite_push.errors import InputError
 
+    folder = Path(args.out_dir)
+    if not folder.is_dir():  # checked for both demos before either is written
+        raise InputError(f"{folder}: {'not a folder' if folder.exists() else 'folder does not exist'}")
+    existing = [str(folder / f"{name}.hdf5") for name in NAMES if (folder / f"{name}.hdf5").exists()]
+    if existing and not args.force:
+        raise InputError(f"{', '.join(existing)}: exists (use --force to overwrite)")
     scene = SceneConfig()
-    for name, (times, poses), params in (
-        ("s_curve", s_curve(scene), {"path": "s_curve", "length_m": 0.5, "amplitude_m": 0.04}),
-        ("arc90", arc(scene), {"path": "arc", "radius_m": 0.25, "turn_deg": 90.0}),
-    ):
-        out = Path(args.out_dir) / f"{name}.hdf5"
-        demo = demo_from_targets(scene, times, poses, source=name, attrs={"kind": "synthetic_path", "path": params})
+    demos = {  # both made before either is written
+        name: demo_from_targets(scene, times, poses, source=name, attrs={"kind": "synthetic_path", "path": params})
+        for name, (times, poses), params in (
+            ("s_curve", s_curve(scene), {"path": "s_curve", "length_m": 0.5, "amplitude_m": 0.04}),
+            ("arc90", arc(scene), {"path": "arc", "radius_m": 0.25, "turn_deg": 90.0}),
+        )
+    }
+    for name, demo in demos.items():
+        out = folder / f"{name}.hdf5"
         write_demo(out, demo, overwrite=args.force)
-        print(f"{out}: {len(poses)} targets over {times[-1]:.2f} s")
+        print(f"{out}: {len(demo.target_poses)} targets over {demo.duration:.2f} s")
     return 0
 
 

@@ -42,10 +42,25 @@ def main() -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from robosuite_push.run import OUTPUT_FILES, JobSettings, run_job
+    from robosuite_push.demo.io import read_demo
+    from robosuite_push.errors import InputError
+    from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
 
+    # every check before any work, and before the output folder is made
+    if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
+        raise InputError(f"--name: must be a file name without a folder, got {args.name!r}")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    existing = out
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{out}: cannot make the folder, {existing} is not a folder")
+    stems: dict[str, str] = {}
+    for demo in dict.fromkeys(args.demos):
+        check_demo_reachable(read_demo(demo), demo)  # readable, valid and within the Panda's reach
+        if stems.setdefault(Path(demo).stem, demo) != demo:
+            raise InputError(f"{demo}: same name as {stems[Path(demo).stem]}; their results would share "
+                             f"{out / Path(demo).stem}/")
     jobs = []
     for demo in args.demos:
         for method in args.methods:
@@ -58,6 +73,10 @@ def main() -> int:
                         w_l=args.w_l, workers=args.workers)
                     folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(f"{out}: cannot make the folder ({err.strerror})") from None
     rows: dict[tuple[str, str, int], list[dict]] = {}
     for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
         if not all((folder / f).exists() for f in OUTPUT_FILES):

@@ -73,9 +73,43 @@ def _validate_poses(poses: np.ndarray, name: str, source: str) -> None:
         raise InputError(f"{source}: {name} must have shape (T, 7) with T >= 2, got {poses.shape}")
     if not np.all(np.isfinite(poses)):
         raise InputError(f"{source}: {name} contains NaN or infinite values")
-    norms = np.linalg.norm(poses[:, 3:], axis=1)
+    with np.errstate(over="ignore"):  # a huge component makes the norm inf: non-unit
+        norms = np.linalg.norm(poses[:, 3:], axis=1)
     if np.any(np.abs(norms - 1.0) > 1e-3):
         raise InputError(f"{source}: {name} has non-unit quaternions (row {int(np.argmax(np.abs(norms - 1)))})")
+
+
+def _validate_env_info(info: dict[str, Any], source: str) -> None:
+    """What ``robosuite.make(**env_info)`` needs of a PushBox demo's ``env_info`` (raises InputError)."""
+    import inspect
+
+    from robosuite_push.config import SceneConfig
+    from robosuite_push.env.factory import RUNTIME_KWARGS
+    from robosuite_push.env.push_box import PushBox
+
+    known = set(inspect.signature(PushBox.__init__).parameters) - {"self"} - set(RUNTIME_KWARGS)
+    unknown = sorted(set(info) - known - {"env_name"})
+    if unknown:
+        raise InputError(f"{source}: env_info has unknown key(s) {', '.join(map(repr, unknown))}")
+    robots = info.get("robots")
+    if not (isinstance(robots, str)
+            or (isinstance(robots, list) and robots and all(isinstance(r, str) for r in robots))):
+        raise InputError(f"{source}: env_info 'robots' must be a robot name, got {robots!r}")
+    if not isinstance(info.get("controller_configs", {}), dict):
+        raise InputError(f"{source}: env_info 'controller_configs' must be an object")
+    if info.get("extra_cameras") is not None and not isinstance(info["extra_cameras"], dict):
+        raise InputError(f"{source}: env_info 'extra_cameras' must be an object")
+    if "scene" not in info:
+        raise InputError(f"{source}: env_info has no 'scene'")
+    SceneConfig.from_dict(info["scene"], source=f"{source}: env_info scene")
+    for key in ("box_init_pose", "target_pose"):
+        if info.get(key) is None:
+            continue
+        value = info[key]
+        if not (isinstance(value, list) and len(value) == 7
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise InputError(f"{source}: env_info '{key}' must be 7 numbers [x, y, z, qw, qx, qy, qz], got {value!r}")
+        _validate_poses(np.asarray([value, value], dtype=float), f"env_info '{key}'", source)
 
 
 def write_demo(path: str | Path, demo: Demo, overwrite: bool = True) -> Path:
@@ -89,6 +123,8 @@ def write_demo(path: str | Path, demo: Demo, overwrite: bool = True) -> Path:
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError(f"{path}: folder {folder} does not exist")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder")
     if path.exists() and not overwrite:
         raise InputError(f"{path}: exists (use --force to overwrite)")
     _validate_poses(np.asarray(demo.target_poses, dtype=float), "target/poses", str(path))
@@ -127,22 +163,26 @@ def read_demo(path: str | Path) -> Demo:
     """Read a demo file written by :func:`write_demo` (or a robosuite demo with a target).
 
     Raises:
-        InputError: missing file, not hdf5, missing group or dataset, wrong shapes, bad poses.
+        InputError: missing file, not hdf5 (or damaged), missing group or dataset, wrong shapes or
+            dtypes, NaN or infinite values, bad poses, an ``env_info`` PushBox cannot be built from
+            (unknown keys, an invalid scene, a bad ``box_init_pose``).
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: demo file not found")
     try:
         f = h5py.File(path, "r")
-    except OSError:
+    except (OSError, RuntimeError):
         raise InputError(f"{path}: not an hdf5 file (or truncated)") from None
     try:
         with f:
             return _read(f, str(path))
     except InputError:
         raise
-    except (KeyError, OSError, ValueError, TypeError, json.JSONDecodeError) as err:
-        raise InputError(f"{path}: unreadable demo ({err.__class__.__name__}: {err})") from None
+    # what h5py and numpy raise on a damaged file (h5py: RuntimeError for many HDF5 library errors)
+    except (KeyError, OSError, RuntimeError, ValueError, TypeError, IndexError, OverflowError, RecursionError) as err:
+        text = " ".join(str(err).split())
+        raise InputError(f"{path}: unreadable demo ({err.__class__.__name__}: {text})") from None
 
 
 def _read(f: h5py.File, source: str) -> Demo:
@@ -155,10 +195,15 @@ def _read(f: h5py.File, source: str) -> Demo:
     env_info = json.loads(f["data"].attrs["env_info"])
     if not isinstance(env_info, dict) or env_info.get("env_name") != "PushBox":
         raise InputError(f"{source}: env_info is not a PushBox env")
+    _validate_env_info(env_info, source)
     grp = f[DEMO_GROUP]
     for key in ("target/poses", "target/times", "states", "actions"):
         if key not in grp or not isinstance(grp[key], h5py.Dataset):
             raise InputError(f"{source}: missing dataset '{DEMO_GROUP}/{key}'")
+    for key in ("target/poses", "target/times", "states", "actions"):
+        dtype = grp[key].dtype
+        if dtype.kind not in "biuf":
+            raise InputError(f"{source}: {key} must hold real numbers, got dtype {dtype}")
     poses = np.asarray(grp["target/poses"][()], dtype=float)
     times = np.asarray(grp["target/times"][()], dtype=float)
     _validate_poses(poses, "target/poses", source)
@@ -170,6 +215,9 @@ def _read(f: h5py.File, source: str) -> Demo:
     actions = np.asarray(grp["actions"][()], dtype=float)
     if states.ndim != 2 or actions.ndim != 2 or (len(actions) and len(states) != len(actions)):
         raise InputError(f"{source}: states {states.shape} and actions {actions.shape} do not match")
+    for name, values in (("states", states), ("actions", actions)):
+        if not np.all(np.isfinite(values)):
+            raise InputError(f"{source}: {name} contains NaN or infinite values")
     if "model_file" not in grp.attrs:
         raise InputError(f"{source}: '{DEMO_GROUP}' has no attribute 'model_file'")
     attrs = {}
@@ -179,7 +227,7 @@ def _read(f: h5py.File, source: str) -> Demo:
         if isinstance(value, str) and value[:1] in "[{":
             try:
                 value = json.loads(value)
-            except json.JSONDecodeError:
+            except (json.JSONDecodeError, RecursionError):
                 pass
         attrs[key] = value.item() if isinstance(value, np.generic) else value
     datasets: dict[str, np.ndarray] = {}

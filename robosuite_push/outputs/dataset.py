@@ -227,6 +227,8 @@ def export_dataset(
     folder = out_path.parent if str(out_path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError(f"{out_path}: folder {folder} does not exist")
+    if out_path.is_dir():
+        raise InputError(f"{out_path}: is a folder")
     if out_path.resolve() in seen:
         raise InputError(f"{out_path}: is one of the inputs")
     if not 0.0 <= valid_ratio < 1.0:
@@ -240,14 +242,20 @@ def export_dataset(
             raise InputError(f"{p}: its env (scene, controller) differs from {paths[0]}'s; one dataset holds one env")
         demos.append(demo)
 
-    if cameras:  # before any work (and any progress bar)
-        from robosuite_push.demo.playback import playback_env
+    # before any work (and any progress bar): every result fits the env, the cameras exist
+    from robosuite_push.demo.playback import playback_env
 
-        env = playback_env(demos[0])
-        try:
-            _check_cameras(env, cameras)
-        finally:
-            env.close()
+    env = playback_env(demos[0])
+    try:
+        size, action_dim = env.sim.get_state().flatten().size, env.action_dim
+        for p, demo in zip(paths, demos):
+            n = len(demo.actions)
+            if n == 0 or demo.states.shape != (n, size) or demo.actions.shape != (n, action_dim):
+                raise InputError(f"{p}: states {demo.states.shape} and actions {demo.actions.shape} do not fit "
+                                 f"the env ((N, {size}) and (N, {action_dim}), N >= 1)")
+        _check_cameras(env, cameras)
+    finally:
+        env.close()
     names = [f"demo_{i}" for i in range(len(demos))]
     train, valid = split_masks(names, valid_ratio, seed)
     total, worst = 0, 0.0

@@ -315,6 +315,8 @@ class Mp4Writer:
         folder = self.path.parent if str(self.path.parent) else Path(".")
         if not folder.is_dir():
             raise InputError(f"{self.path}: folder {folder} does not exist")
+        if self.path.is_dir():
+            raise InputError(f"{self.path}: is a folder")
         self.fps, self.quality = float(fps), float(quality)
         self.frames = 0
         self.codec = ""
