@@ -23,6 +23,16 @@ from robosuite_push.errors import InputError
 #: Box faces by outward normal in the box frame.
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
+#: Rotation from a face's (u, v, outward normal) frame to the box frame, by face.
+FACE_FRAMES = {
+    "+z": np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float),
+    "-z": np.array([[1, 0, 0], [0, -1, 0], [0, 0, -1]], dtype=float),
+    "+x": np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float),
+    "-x": np.array([[0, 0, -1], [-1, 0, 0], [0, 1, 0]], dtype=float),
+    "+y": np.array([[-1, 0, 0], [0, 0, 1], [0, 1, 0]], dtype=float),
+    "-y": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float),
+}
+
 
 def _is_number(value: Any) -> bool:
     """A finite real number (not a bool, not a string; an int too large for a float is not)."""

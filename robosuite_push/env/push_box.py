@@ -20,23 +20,12 @@ from robosuite.utils.observables import Observable, sensor
 from robosuite.utils.transform_utils import convert_quat
 from scipy.spatial.transform import Rotation
 
-from robosuite_push.config import SceneConfig, TagPlacement
+from robosuite_push.config import FACE_FRAMES, SceneConfig, TagPlacement
 from robosuite_push.env import pusher  # noqa: F401  (registers the PushRod gripper)
 from robosuite_push.env.assets import TAG_MARGIN_RATIO, tag_texture_path
 
 #: Thickness of a tag's visual plate, metres (it sits on the face, visual only).
 _TAG_THICKNESS = 2e-4
-
-#: Rotation from a face's (u, v, normal) frame to the box frame, by face.
-_FACE_FRAMES = {
-    "+z": np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float),
-    "-z": np.array([[1, 0, 0], [0, -1, 0], [0, 0, -1]], dtype=float),
-    "+x": np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float),
-    "-x": np.array([[0, 0, -1], [-1, 0, 0], [0, 1, 0]], dtype=float),
-    "+y": np.array([[-1, 0, 0], [0, 0, 1], [0, 1, 0]], dtype=float),
-    "-y": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float),
-}
-
 
 def tag_pose_in_box(tag: TagPlacement, box_size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pose of a tag's centre in the box frame.
@@ -48,7 +37,7 @@ def tag_pose_in_box(tag: TagPlacement, box_size: np.ndarray) -> tuple[np.ndarray
         pos: (3,) metres, on the face's surface.
         rot: (3, 3) rotation matrix, tag frame → box frame.
     """
-    frame = _FACE_FRAMES[tag.face]
+    frame = FACE_FRAMES[tag.face]
     half = 0.5 * np.asarray(box_size, dtype=float)
     normal = frame[:, 2]
     depth = float(np.abs(normal) @ half)

@@ -29,19 +29,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from robosuite_push.config import FACES, SceneConfig, TagPlacement
+from robosuite_push.config import FACE_FRAMES, FACES, SceneConfig, TagPlacement
 from robosuite_push.errors import InputError
-
-#: Rotation from a face's (u, v, outward normal) frame to the box frame, by face; the same table
-#: as PushBox's (``robosuite_push.env.push_box._FACE_FRAMES``; a test keeps them equal).
-FACE_FRAMES = {
-    "+z": np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float),
-    "-z": np.array([[1, 0, 0], [0, -1, 0], [0, 0, -1]], dtype=float),
-    "+x": np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float),
-    "-x": np.array([[0, 0, -1], [-1, 0, 0], [0, 1, 0]], dtype=float),
-    "+y": np.array([[-1, 0, 0], [0, 0, 1], [0, 1, 0]], dtype=float),
-    "-y": np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=float),
-}
 
 _LAYOUT_KEYS = {"box_size", "tags", "tag_thickness_m"}
 
