@@ -1,0 +1,98 @@
+#!/usr/bin/env python
+"""Run many imitation jobs, each as imitate.py would, on a local Ray or a Ray cluster.
+
+    python scripts/batch_imitate.py --demo demos/default.hdf5 demos/s_curve.hdf5 --method paper cma --seed 0 1 2
+    python scripts/batch_imitate.py --jobs jobs.yaml --out out/batch
+    python scripts/batch_imitate.py --jobs jobs.yaml --out /shared/batch --address 10.0.0.1:6379
+
+Each job writes OUT/<demo-stem>/<method>_s<seed>/ (result.hdf5, metrics.json, trajectory.png);
+finished jobs are skipped, so running the same batch again resumes it. A failed job is
+reported and the others go on; the exit status is 1 if any failed. Needs Ray
+(pip install '.[ray]') unless --serial. See docs/batch.md.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+# The project's matrices are 7x7: threaded BLAS only adds overhead (and steals the other core).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+
+DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
+METHODS = ("paper", "cem", "cma", "baseline")
+
+
+def main() -> int:
+    parser = ArgumentParser(prog="batch_imitate.py", description=__doc__.split("\n\n")[0])
+    jobs = parser.add_argument_group("jobs: a job file, or the cross product of --demo, --method and --seed")
+    jobs.add_argument("--jobs", metavar="FILE", help="JSON or YAML job file (see docs/batch.md)")
+    jobs.add_argument("--demo", nargs="+", default=None, help="demo files (demos/default.hdf5)")
+    jobs.add_argument("--method", nargs="+", default=None, choices=METHODS, help="search methods (paper)")
+    jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
+    settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
+    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (30)")
+    settings.add_argument("--horizon", type=positive_int, default=None, help="control steps per candidate (1)")
+    settings.add_argument("--steer-gain", type=float, default=None, help="rad/m (0)")
+    settings.add_argument("--w-l", type=float, default=None, help="orientation weight of eq. 3 (100)")
+    settings.add_argument("--identify", action="store_true", default=None, help="fit mass and friction online")
+    settings.add_argument("--workers", type=positive_int, default=None,
+                          help="parallel search envs per job (1); each job reserves that many CPUs")
+    settings.add_argument("--gap", default=None, help="sim-to-real gap: default, strong, none")
+    settings.add_argument("--baseline", action="store_true", default=None, help="also run the baseline")
+    batch = parser.add_argument_group("batch")
+    batch.add_argument("--out", default=str(ROOT / "out" / "batch"), help="output folder (out/batch)")
+    batch.add_argument("--address", default=None,
+                       help="join this Ray cluster (host:port, or 'auto'); default: start a local Ray")
+    batch.add_argument("--ray-workers", type=positive_int, default=None,
+                       help="jobs at once (default: Ray's CPUs / CPUs per job)")
+    batch.add_argument("--serial", action="store_true", help="no Ray: one job after another in this process")
+    batch.add_argument("--force", action="store_true", help="rerun finished jobs too")
+    batch.add_argument("--list", action="store_true", help="print the jobs and whether each is finished; run none")
+    batch.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args()
+
+    from robosuite_push.batch import cross_product, plan, read_jobs, run_batch
+
+    given = {name: getattr(args, name) for name in
+             ("samples", "horizon", "steer_gain", "w_l", "identify", "workers", "gap", "baseline")
+             if getattr(args, name) is not None}
+    if args.jobs:
+        if args.demo or args.method or args.seed:
+            parser.error("--jobs: give either a job file or --demo/--method/--seed, not both")
+        job_list = read_jobs(args.jobs, given)
+    else:
+        job_list = cross_product(args.demo or [str(DEFAULT_DEMO)], args.method or ["paper"],
+                                 args.seed if args.seed is not None else [0], **given)
+    if args.serial and args.address:
+        parser.error("--serial: runs without Ray, so takes no --address")
+
+    out = Path(args.out)
+    if args.list:
+        todo, _ = plan(job_list, out, args.force) if out.is_dir() else (job_list, [])
+        pending = {job.folder for job in todo}
+        for job in job_list:
+            state = "to run" if job.folder in pending else "finished"
+            print(f"{state:8s}  {out / job.folder}  {job.demo.name} {job.settings.method} seed {job.settings.seed}")
+        print(f"{len(job_list)} jobs, {len(todo)} to run")
+        return 0
+
+    report = run_batch(job_list, out, address=args.address, workers=args.ray_workers, force=args.force,
+                       progress=not args.no_progress, serial=args.serial)
+    for outcome in report.failed:
+        print(f"failed: {out / outcome.job.folder}: {outcome.error}", file=sys.stderr)
+    ran = len(report.done) + len(report.failed)
+    rate = f", {report.jobs_per_minute:.1f} jobs/min with {report.workers} workers" if ran else ""
+    print(f"{len(report.done)} done, {len(report.skipped)} already finished, {len(report.failed)} failed"
+          f" ({report.total_s:.0f} s{rate}); outcomes in {out / 'batch.json'}")
+    return 1 if report.failed else 0
+
+
+if __name__ == "__main__":
+    run(main)
