@@ -12,7 +12,7 @@ venv: $(STAMP)
 $(STAMP): setup.py constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c constraints.txt -e ".[test,video]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[test,video,ray]"
 	@# robosuite depends on opencv-python, we on opencv-python-headless: both are installed at
 	@# the same version (constraints.txt) and the headless build goes in last, so cv2 is headless.
 	$(PY) -m pip install -q --force-reinstall --no-deps -c constraints.txt opencv-python-headless

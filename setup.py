@@ -35,5 +35,6 @@ setup(
         "test": ["pytest>=7", "hypothesis>=6", "gymnasium>=1.0"],
         "video": ["imageio>=2.30", "imageio-ffmpeg>=0.5"],
         "benchmark": ["pupil-apriltags>=1.0.4"],
+        "ray": ["ray>=2.61,<3", "pyyaml>=6"],
     },
 )

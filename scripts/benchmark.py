@@ -339,6 +339,11 @@ envs step at once on two cores without copying snapshots between processes, and 
 only its env. (A process per worker would carry robosuite's whole import, ~0.7 GB, each.)
 
 Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
+
+## Batch throughput
+
+Jobs per minute of `scripts/batch_imitate.py` with 1 and 2 Ray workers, and how to measure
+them: [docs/batch.md](docs/batch.md).
 """
     path.write_text(text)
 
