@@ -124,9 +124,17 @@ def press_offset(env, force: np.ndarray) -> np.ndarray:
     controller = env.robots[0].composite_controller.part_controllers["right"]
     if controller.mass_matrix is None:
         controller.update(force=True)
-    lambda_pos_inv = controller.J_pos @ np.linalg.solve(controller.mass_matrix, controller.J_pos.T)
+    lambda_pos_inv, velocity = press_terms(controller.J_pos, controller.mass_matrix, controller.ref_pos_vel)
     kp, kd = np.asarray(controller.kp[:3]), np.asarray(controller.kd[:3])
-    return (lambda_pos_inv @ force + kd * np.asarray(controller.ref_pos_vel)) / kp
+    return (lambda_pos_inv @ force + kd * velocity) / kp
+
+
+def press_terms(j_pos: np.ndarray, mass_matrix: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The arm-state part of :func:`press_offset`: ``Λ⁻¹ = J_p M⁻¹ J_pᵀ`` (3, 3), m/(N s²)·s²,
+    and the end-effector velocity (3,) m/s, from the controller's ``J_pos`` (3, n),
+    ``mass_matrix`` (n, n) and ``ref_pos_vel`` (3,)."""
+    j_pos = np.asarray(j_pos, dtype=float)
+    return j_pos @ np.linalg.solve(mass_matrix, j_pos.T), np.array(velocity, dtype=float)
 
 
 def push_action(env, push: Push, geometry: PushGeometry) -> np.ndarray:

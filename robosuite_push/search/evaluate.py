@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from robosuite_push.control.ik import Push, PushGeometry, push_action
+from robosuite_push.control.ik import DOWN_ROTVEC, Push, PushGeometry, push_action
 from robosuite_push.env.cloning import Snapshot, StateCloningWrapper
 from robosuite_push.env.factory import unwrap
+from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.metrics import pose_cost
 
 
@@ -57,9 +58,10 @@ class SerialEvaluator:
         self._table_half = 0.5 * np.asarray(scene.table_full_size[:2], dtype=float)
         self.stepper = None
         if fast:
-            from robosuite_push.search.fast_step import FastStepper
+            from robosuite_push.search.fast_step import FastStepper, FaultLimits
 
             self.stepper = FastStepper.from_env(self.env)
+            self._limits = FaultLimits(self._rest_z, self._table_xy, self._table_half)
 
     def restore(self, snapshot: Snapshot) -> None:
         """Put the search env into ``snapshot`` (physics and the arm controller's state)."""
@@ -92,7 +94,10 @@ class SerialEvaluator:
             actions: (N, 6) each candidate's first OSC action.
             outcomes: (N, 7) the box pose after each candidate's first step.
         """
-        n, steps = len(pushes), min(self.horizon, len(targets))
+        steps = min(self.horizon, len(targets))
+        if self.stepper is not None:
+            return self._evaluate_compiled(snapshot, pushes, targets[:steps])
+        n = len(pushes)
         costs, actions, outcomes = np.zeros(n), np.empty((n, 6)), np.empty((n, 7))
         warnings = self.env.sim.data._data.warning
         for k, push in enumerate(pushes):
@@ -113,6 +118,28 @@ class SerialEvaluator:
                     costs[k] = np.inf
                     break
                 costs[k] += pose_cost(pose, targets[h], self.w_l)[0]
+        return costs, actions, outcomes
+
+    def _evaluate_compiled(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
+        """:meth:`evaluate` in one compiled call (:meth:`FastStepper.push_batch`), GIL released."""
+        from robosuite_push.search.fast_step import FAULTS, PushArrays
+
+        if not pushes:
+            return np.zeros(0), np.empty((0, 6)), np.empty((0, 7))
+        normals = np.array([p.normal for p in pushes], dtype=float)
+        batch = PushArrays(
+            contacts=np.array([p.contact for p in pushes], dtype=float),
+            normals=normals,
+            directions=np.array([p.normal if p.direction is None else p.direction for p in pushes], dtype=float),
+            forces=np.array([p.f for p in pushes], dtype=float),
+            rod_radius=ROD_RADIUS, site_z=self.geometry.site_z, rotvec=DOWN_ROTVEC)
+        costs, goals, outcomes, codes, simulated = self.stepper.push_batch(snapshot, batch, targets, self.w_l,
+                                                                           self._limits)
+        self.evaluations += simulated
+        for code in codes[codes > 0]:
+            reason = FAULTS[code]
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        actions = np.concatenate([goals, np.tile(DOWN_ROTVEC, (len(pushes), 1))], axis=1)
         return costs, actions, outcomes
 
     def predict(self, snapshot: Snapshot, action: np.ndarray) -> np.ndarray:
@@ -155,7 +182,7 @@ class ParallelEvaluator:
 
         self.workers = [SerialEvaluator(make_search(), geometry, w_l, horizon, fast) for _ in range(workers)]
         self.geometry, self.horizon = geometry, horizon
-        self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="search")
+        self._pool = ThreadPoolExecutor(max_workers=max(workers - 1, 1), thread_name_prefix="search")
 
     @property
     def env(self):
@@ -176,10 +203,12 @@ class ParallelEvaluator:
 
     def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
         """As :meth:`SerialEvaluator.evaluate`, the batch split among the workers."""
-        chunks = np.array_split(np.arange(len(pushes)), len(self.workers))
+        chunks = [list(idx) for idx in np.array_split(np.arange(len(pushes)), len(self.workers))]
+        # The calling thread evaluates the first chunk itself: one thread wake-up fewer per batch.
         jobs = [self._pool.submit(w.evaluate, snapshot, [pushes[i] for i in idx], targets)
-                for w, idx in zip(self.workers, chunks) if len(idx)]
-        parts = [job.result() for job in jobs]
+                for w, idx in zip(self.workers[1:], chunks[1:]) if idx]
+        parts = [self.workers[0].evaluate(snapshot, [pushes[i] for i in chunks[0]], targets)]
+        parts += [job.result() for job in jobs]
         return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
 
     def restore(self, snapshot: Snapshot) -> None:

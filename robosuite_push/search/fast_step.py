@@ -67,6 +67,10 @@ actions known in advance. The stepper holds views of the env's MjData: rebuild i
 is replaced (a hard reset, ``reset_from_xml_string``). A MuJoCo *fatal* error (``mju_error``, not a
 warning) inside the compiled loop does not become a Python exception and may end the process;
 ``loop="python"`` raises it.
+
+Batches: :meth:`FastStepper.push_batch` evaluates a whole batch of pushes — restore, the IK of
+``control.ik.push_action`` at every step, the control steps, the fault checks and eq. 3 — in one
+compiled call that releases the GIL, so the search's worker threads run on all cores.
 """
 
 from __future__ import annotations
@@ -117,9 +121,11 @@ def _load_libmujoco() -> ctypes.CDLL:
 
 _LIB = _load_libmujoco()
 
-#: Addresses of mj_step1, mj_step2, mj_jacSite, mj_fullM (MuJoCo 3.3 signatures, mujoco.h).
+#: Addresses of mj_step1, mj_step2, mj_jacSite, mj_fullM, mj_setState (MuJoCo 3.3 signatures,
+#: mujoco.h).
 _MJ_FUNCS = np.array(
-    [ctypes.cast(getattr(_LIB, f), ctypes.c_void_p).value for f in ("mj_step1", "mj_step2", "mj_jacSite", "mj_fullM")],
+    [ctypes.cast(getattr(_LIB, f), ctypes.c_void_p).value
+     for f in ("mj_step1", "mj_step2", "mj_jacSite", "mj_fullM", "mj_setState")],
     dtype=np.intp,
 )
 
@@ -154,6 +160,12 @@ def _call_pp(typingctx, fn, a, b):
 def _call_ppp(typingctx, fn, a, b, c):
     """``fn(a, b, c)`` for ``void fn(void*, void*, void*)`` (mj_fullM)."""
     return _c_caller(3, False)(typingctx, fn, a, b, c)
+
+
+@intrinsic
+def _call_pppi(typingctx, fn, a, b, c, i):
+    """``fn(a, b, c, i)`` for ``void fn(void*, void*, void*, int)`` (mj_setState)."""
+    return _c_caller(3, True)(typingctx, fn, a, b, c, i)
 
 
 @intrinsic
@@ -388,18 +400,207 @@ def _control_steps(mj, m_ptr, d_ptr, n_sub, qpos, qvel, qfrc_bias, site_xpos, si
     ``d_ptr``; the box pose after each step into ``box_out`` (H, 7). The numpy arguments
     ``qpos`` … ``ctrl`` are views of the same mjData's buffers."""
     for h in range(goals_pos.shape[0]):
-        gp = goals_pos[h]
-        go = goals_ori[h]
-        for _ in range(n_sub):
-            _call_pp(mj[0], m_ptr, d_ptr)  # mj_step1
-            _call_ppppi(mj[2], m_ptr, d_ptr, jacp.ctypes.data, jacr.ctypes.data, sid)  # mj_jacSite
-            _call_ppp(mj[3], m_ptr, mfull.ctypes.data, qM.ctypes.data)  # mj_fullM
-            _osc_torques(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr,
-                         gp, go, kp, kd, q0, uncouple, rel_tol, ws, tau)
-            _apply_ctrl(tau, ctrl, acts, lo, hi)
-            _call_pp(mj[1], m_ptr, d_ptr)  # mj_step2
+        _control_step(mj, m_ptr, d_ptr, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl, sid, dofs,
+                      qadr, acts, lo, hi, goals_pos[h], goals_ori[h], kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr,
+                      mfull, tau)
         for i in range(7):
             box_out[h, i] = qpos[box_adr + i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _control_step(mj, m_ptr, d_ptr, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl, sid, dofs, qadr,
+                  acts, lo, hi, gp, go, kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr, mfull, tau) -> None:
+    """One control step towards goal ``gp`` (3,) / ``go`` (3, 3): ``n_sub`` × (``mj_step1``,
+    ``mj_jacSite``, ``mj_fullM``, controller, ``mj_step2``)."""
+    for _ in range(n_sub):
+        _call_pp(mj[0], m_ptr, d_ptr)  # mj_step1
+        _call_ppppi(mj[2], m_ptr, d_ptr, jacp.ctypes.data, jacr.ctypes.data, sid)  # mj_jacSite
+        _call_ppp(mj[3], m_ptr, mfull.ctypes.data, qM.ctypes.data)  # mj_fullM
+        _osc_torques(jacp, jacr, mfull, qpos, qvel, qfrc_bias, site_xpos, site_xmat, sid, dofs, qadr,
+                     gp, go, kp, kd, q0, uncouple, rel_tol, ws, tau)
+        _apply_ctrl(tau, ctrl, acts, lo, hi)
+        _call_pp(mj[1], m_ptr, d_ptr)  # mj_step2
+
+
+#: Fault codes of :func:`_push_batch` (index into :data:`FAULTS`).
+FAULTS = ("", "nan", "tipped", "height", "off_table", "mujoco_warning")
+
+
+@numba.njit(cache=True, nogil=True)
+def _quat_matrix(q, out) -> None:
+    """Rotation matrix (3, 3) of the quaternion ``q`` (4,) ``[w, x, y, z]`` (normalised first)."""
+    n = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    w, x, y, z = q[0] / n, q[1] / n, q[2] / n, q[3] / n
+    out[0, 0] = 1 - 2 * (y * y + z * z)
+    out[0, 1] = 2 * (x * y - z * w)
+    out[0, 2] = 2 * (x * z + y * w)
+    out[1, 0] = 2 * (x * y + z * w)
+    out[1, 1] = 1 - 2 * (x * x + z * z)
+    out[1, 2] = 2 * (y * z - x * w)
+    out[2, 0] = 2 * (x * z - y * w)
+    out[2, 1] = 2 * (y * z + x * w)
+    out[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@numba.njit(cache=True, nogil=True)
+def _box_fault(pose, rest_z, table_xy, table_half, cos_tilt) -> int:
+    """:func:`robosuite_push.search.evaluate.fault` as a code of :data:`FAULTS` (0: none)."""
+    for i in range(7):
+        if not np.isfinite(pose[i]):
+            return 1
+    if 1.0 - 2.0 * (pose[4] * pose[4] + pose[5] * pose[5]) < cos_tilt:
+        return 2
+    if abs(pose[2] - rest_z) > 0.01:
+        return 3
+    for i in range(2):
+        if abs(pose[i] - table_xy[i]) > table_half[i]:
+            return 4
+    return 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl,
+                sid, dofs, qadr, acts, lo, hi, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr, mfull, tau,
+                box_adr, warnings, press0, vel0, contacts, normals, directions, forces, rod_radius, site_z,
+                targets, w_l, rest_z, table_xy, table_half, cos_tilt, costs, goals, outcomes, codes) -> int:
+    """Evaluate N pushes from one state, each held for H = len(targets) control steps.
+
+    Per push ``k``: ``mj_setState(physics)``; then at each step the IK of
+    :func:`robosuite_push.control.ik.push_action` — the rod's axis ``rod_radius`` behind the
+    contact along the normal at height ``site_z``, plus the press offset ``(Λ⁻¹ F + kd v) / kp`` —
+    a control step, the fault check and eq. 3 against ``targets[h]``. Step 0 uses the state's
+    ``press0`` (Λ⁻¹, (3, 3)) and ``vel0`` (end-effector velocity, (3,)); later steps move the
+    contact, normal and direction with the box (:meth:`~robosuite_push.control.ik.Push.moved_with`)
+    and read Λ⁻¹ and v from the last substep, as the controller's synced state holds them.
+
+    Inputs: ``contacts``, ``normals``, ``directions`` (N, 3) world frame, m and unit vectors;
+    ``forces`` (N,) N; ``targets`` (H, 7). Outputs (written): ``costs`` (N,) (``inf`` on a fault),
+    ``goals`` (N, 3) step 0's goal position, ``outcomes`` (N, 7) the box after step 0, ``codes``
+    (N,) fault codes. Returns the number of control steps simulated.
+    """
+    n_push, horizon = contacts.shape[0], targets.shape[0]
+    vec, Lsub = ws[_VEC], ws[_LSUB]
+    start = np.empty(7)
+    pose = np.empty(7)
+    r0 = np.empty((3, 3))
+    r1 = np.empty((3, 3))
+    turn = np.empty((3, 3))
+    c, nrm, d, gp, rel = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    simulated = 0
+    for k in range(n_push):
+        _call_pppi(mj[4], m_ptr, d_ptr, physics.ctypes.data, spec)  # mj_setState
+        before = 0
+        for i in range(warnings.shape[0]):
+            before += warnings[i]
+        for i in range(7):
+            start[i] = qpos[box_adr + i]
+        _quat_matrix(start[3:7], r0)
+        costs[k] = 0.0
+        codes[k] = 0
+        for h in range(horizon):
+            if h == 0:
+                for i in range(3):
+                    c[i], nrm[i], d[i] = contacts[k, i], normals[k, i], directions[k, i]
+            else:  # the push held relative to the box: turn = R_now R_startᵀ
+                _quat_matrix(pose[3:7], r1)
+                for i in range(3):
+                    for j in range(3):
+                        s = 0.0
+                        for m in range(3):
+                            s += r1[i, m] * r0[j, m]
+                        turn[i, j] = s
+                for i in range(3):
+                    rel[i] = contacts[k, i] - start[i]
+                for i in range(3):
+                    sc, sn, sd = pose[i], 0.0, 0.0
+                    for j in range(3):
+                        sc += turn[i, j] * rel[j]
+                        sn += turn[i, j] * normals[k, j]
+                        sd += turn[i, j] * directions[k, j]
+                    c[i], nrm[i], d[i] = sc, sn, sd
+            for i in range(3):
+                rel[i] = forces[k] * d[i]  # the force vector, N
+            for i in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += (press0[i, j] if h == 0 else Lsub[i, j]) * rel[j]
+                v = vel0[i] if h == 0 else vec[3, i]
+                site = site_z if i == 2 else c[i] - rod_radius * nrm[i]
+                gp[i] = site + (s + kd[i] * v) / kp[i]
+            if h == 0:
+                for i in range(3):
+                    goals[k, i] = gp[i]
+            _control_step(mj, m_ptr, d_ptr, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl, sid,
+                          dofs, qadr, acts, lo, hi, gp, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr,
+                          mfull, tau)
+            simulated += 1
+            for i in range(7):
+                pose[i] = qpos[box_adr + i]
+            if h == 0:
+                for i in range(7):
+                    outcomes[k, i] = pose[i]
+            code = _box_fault(pose, rest_z, table_xy, table_half, cos_tilt)
+            if code == 0:
+                after = 0
+                for i in range(warnings.shape[0]):
+                    after += warnings[i]
+                if after > before:
+                    code = 5
+            if code != 0:
+                codes[k] = code
+                costs[k] = np.inf
+                break
+            dist, dot = 0.0, 0.0
+            for i in range(3):
+                dist += (pose[i] - targets[h, i]) ** 2
+            for i in range(4):
+                dot += pose[3 + i] * targets[h, 3 + i]
+            costs[k] += np.sqrt(dist) + w_l * (1.0 - abs(dot))
+    return simulated
+
+
+# ---------------------------------------------------------------------------------------------
+# The batch evaluation's inputs.
+
+
+@dataclass(frozen=True)
+class PushArrays:
+    """N pushes as arrays, for :meth:`FastStepper.push_batch`.
+
+    Attributes:
+        contacts: (N, 3) contact points, world frame, m.
+        normals: (N, 3) inward face normals, world frame, unit.
+        directions: (N, 3) force directions, world frame, unit.
+        forces: (N,) force magnitudes, N.
+        rod_radius: m; the rod's axis is this far behind the contact along the normal.
+        site_z: world height of the end-effector site while pushing, m.
+        rotvec: (3,) the end-effector's orientation goal, axis-angle, rad.
+    """
+
+    contacts: np.ndarray
+    normals: np.ndarray
+    directions: np.ndarray
+    forces: np.ndarray
+    rod_radius: float
+    site_z: float
+    rotvec: np.ndarray
+
+
+@dataclass(frozen=True)
+class FaultLimits:
+    """When a simulated box pose is not to be trusted (:func:`robosuite_push.search.evaluate.fault`).
+
+    Attributes:
+        rest_z: the box centre's resting height, m; more than 1 cm off is a fault.
+        table_xy: (2,) table centre, world frame, m.
+        table_half: (2,) table half extents, m; the box centre beyond them is a fault.
+        cos_tilt: cosine of the largest tilt of the box's z axis from the world's (15°).
+    """
+
+    rest_z: float
+    table_xy: np.ndarray
+    table_half: np.ndarray
+    cos_tilt: float = float(np.cos(np.deg2rad(15.0)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -462,6 +663,7 @@ class FastStepper:
     _box: np.ndarray = field(default_factory=lambda: np.zeros((1, 7)), repr=False)
     _rotvec_cache: tuple = field(default=(b"", None), repr=False)
     _last_h: int = field(default=0, repr=False)
+    _warnings: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ building
 
@@ -514,6 +716,7 @@ class FastStepper:
         stepper._jacr = np.zeros((3, model.nv))
         stepper._mfull = np.zeros((model.nv, model.nv))
         stepper._tau = np.zeros(n)
+        stepper._warnings = data.warning.number  # a view of mjData.warning[:].number
         return stepper
 
     # ------------------------------------------------------------------ state
@@ -613,6 +816,47 @@ class FastStepper:
         if sync:
             self.sync_controller()
         return np.array(self._box[:H])
+
+    def push_batch(self, snapshot: Snapshot, pushes: "PushArrays", targets: np.ndarray, w_l: float,
+                   limits: "FaultLimits") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """Evaluate N pushes from ``snapshot``, IK and all, in one compiled call that releases
+        the GIL (so workers in threads run in parallel).
+
+        The same numbers as restoring, :func:`~robosuite_push.control.ik.push_action` and
+        :meth:`step` per control step, to rounding. The controller's cached state is left stale
+        (restore before reading it).
+
+        Args:
+            snapshot: the state every push starts from (its controller state gives step 0's
+                press offset).
+            pushes: the N pushes as arrays.
+            targets: (H, 7) the targets of the H steps each push is held for.
+            w_l: orientation weight of eq. 3.
+            limits: when a simulated box pose counts as a fault.
+
+        Returns:
+            costs (N,) eq. 3 summed over the steps, ``inf`` on a fault; goals (N, 3) step 0's
+            goal position, m, world; outcomes (N, 7) the box after step 0; codes (N,) fault codes
+            (:data:`FAULTS`); the number of control steps simulated.
+        """
+        from robosuite_push.control.ik import press_terms
+
+        state = snapshot.controllers[self.snapshot_index]
+        self.initial_joint[:] = state["initial_joint"]
+        press, velocity = press_terms(state["J_pos"], state["mass_matrix"], state["ref_pos_vel"])
+        n = len(pushes.forces)
+        costs, goals, outcomes, codes = np.empty(n), np.empty((n, 3)), np.empty((n, 7)), np.zeros(n, dtype=np.int64)
+        qpos, qvel, bias, sxpos, sxmat, qM, ctrl = self._views
+        self._set_goal(np.concatenate([np.zeros(3), pushes.rotvec]), 0)  # the orientation goal, cached
+        simulated = _push_batch(
+            _MJ_FUNCS, self.model._address, self.data._address, snapshot.physics, int(PHYSICS_STATE),
+            self.n_substeps, qpos, qvel, bias, sxpos, sxmat, qM, ctrl, self.site_id, self.dofs, self.qpos_adr,
+            self.actuators, self.ctrl_low, self.ctrl_high, self._goal_ori[0], self.kp, self.kd, self.initial_joint,
+            self.uncouple, self.pivot_fallback, self._ws, self._jacp, self._jacr, self._mfull, self._tau,
+            self.box_qpos_adr, self._warnings, press, velocity, pushes.contacts, pushes.normals, pushes.directions,
+            pushes.forces, pushes.rod_radius, pushes.site_z, np.ascontiguousarray(targets, dtype=float), float(w_l),
+            limits.rest_z, limits.table_xy, limits.table_half, limits.cos_tilt, costs, goals, outcomes, codes)
+        return costs, goals, outcomes, codes, int(simulated)
 
     def sync_controller(self) -> None:
         """Write into the env's arm controller what robosuite's would hold after the last step:
