@@ -29,7 +29,7 @@ test: $(STAMP)
 
 benchmark: $(STAMP)
 	$(VENV)/bin/pip install -q -e ".[benchmark]"
-	$(PY) scripts/benchmark.py
+	$(PY) scripts/benchmark.py --json bench.json --batch 8
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

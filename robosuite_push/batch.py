@@ -200,6 +200,24 @@ def check_jobs(jobs: Sequence[Job]) -> None:
             raise InputError(f"{demo}: demo file not found")
 
 
+def check_out(out: Path) -> None:
+    """Raise :class:`InputError` unless ``out`` is a folder or can be made one."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: not a folder")
+    if not out.parent.is_dir():
+        raise InputError(f"{out}: folder {out.parent} does not exist")
+
+
+def check_demos(jobs: Sequence[Job]) -> None:
+    """Read each distinct demo of ``jobs`` and check that the Panda can follow it, so that a bad
+    demo is an :class:`InputError` before any job starts rather than a failed job."""
+    from robosuite_push.demo.io import read_demo
+    from robosuite_push.run import check_demo_reachable
+
+    for path in dict.fromkeys(job.demo for job in jobs):
+        check_demo_reachable(read_demo(path), str(path))
+
+
 def is_finished(folder: Path) -> bool:
     """A job is finished iff its folder holds all three outputs."""
     return all((folder / name).is_file() for name in OUTPUT_FILES)
@@ -426,9 +444,9 @@ def run_batch(
     begin = time.perf_counter()
     out = Path(out).expanduser().resolve()
     check_jobs(jobs)
-    if not out.parent.is_dir():
-        raise InputError(f"{out}: folder {out.parent} does not exist")
+    check_out(out)
     todo, finished = plan(jobs, out, force)
+    check_demos(todo)
     if todo and not serial:
         if _is_loopback(address) and "ray" not in sys.modules:
             for key, value in LOOPBACK_ENV.items():

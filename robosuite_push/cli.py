@@ -21,6 +21,11 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
+def default_workers(cap: int = 8) -> int:
+    """Search workers by default: the cores this process may run on, at most ``cap``."""
+    return max(1, min(cap, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+
+
 def positive_int(text: str) -> int:
     """argparse type: an integer ≥ 1."""
     try:

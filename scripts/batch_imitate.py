@@ -58,7 +58,7 @@ def main() -> int:
     batch.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args()
 
-    from robosuite_push.batch import cross_product, plan, read_jobs, run_batch
+    from robosuite_push.batch import check_out, cross_product, plan, read_jobs, run_batch
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "identify", "workers", "gap", "baseline")
@@ -74,6 +74,7 @@ def main() -> int:
         parser.error("--serial: runs without Ray, so takes no --address")
 
     out = Path(args.out)
+    check_out(out.expanduser().resolve())
     if args.list:
         todo, _ = plan(job_list, out, args.force) if out.is_dir() else (job_list, [])
         pending = {job.folder for job in todo}

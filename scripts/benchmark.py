@@ -227,6 +227,35 @@ def imitate_wall_time() -> dict:
             "imitate_peak_rss_mb": child_rss_mb}
 
 
+def batch_throughput(jobs: int = 8, repeats: int = 1) -> dict:
+    """Jobs per minute of ``scripts/batch_imitate.py`` with 1 and 2 Ray workers: the default demo
+    at its default settings, seeds 0 … ``jobs``−1, 1- and 2-worker batches interleaved.
+
+    "batch" counts from handing out the first job to the last result (batch.json's figure);
+    "command" is the whole command, Ray's start and stop included."""
+    import statistics
+
+    seeds = [str(s) for s in range(jobs)]
+    out: dict = {"jobs": jobs, "repeats": repeats}
+    runs: dict[int, dict[str, list[float]]] = {1: {"batch": [], "command": []}, 2: {"batch": [], "command": []}}
+    for _ in range(repeats):
+        for workers in (1, 2):
+            out_dir = Path("/tmp") / f"robosuite_push_batch_{os.getpid()}_{workers}"
+            start = time.perf_counter()
+            proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "batch_imitate.py"), "--seed", *seeds,
+                                   "--ray-workers", str(workers), "--out", str(out_dir), "--force", "--no-progress"],
+                                  capture_output=True, text=True)
+            wall = time.perf_counter() - start
+            if proc.returncode != 0:
+                raise RuntimeError(f"batch_imitate.py failed: {proc.stderr.strip()[-500:]}")
+            summary = json.loads((out_dir / "batch.json").read_text())
+            runs[workers]["batch"].append(summary["jobs_per_minute"])
+            runs[workers]["command"].append(60.0 * jobs / wall)
+    for workers, figures in runs.items():
+        out[workers] = {k: statistics.median(v) for k, v in figures.items()}
+    return out
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -248,6 +277,9 @@ def main() -> int:
     parser.add_argument("--json", help="also write the figures as JSON here")
     parser.add_argument("--markdown", default=str(ROOT / "BENCHMARKS.md"), help="BENCHMARKS.md to write")
     parser.add_argument("--quick", action="store_true", help="fewer repeats, no imitate.py run")
+    parser.add_argument("--batch", type=int, default=0, metavar="JOBS",
+                        help="also time batches of JOBS default jobs on 1 and 2 Ray workers (needs the ray extra; "
+                             "≈ JOBS × 15 s)")
     args = parser.parse_args()
     repeats = 3 if args.quick else 9
 
@@ -255,6 +287,7 @@ def main() -> int:
     workers = worker_throughput(repeats)
     detect = detector_throughput(repeats)
     imitate = {} if args.quick else imitate_wall_time()
+    batch = batch_throughput(args.batch) if args.batch else None
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     eps = evals["evals_per_s"]
     figures = {
@@ -277,6 +310,12 @@ def main() -> int:
         "first_worker_rss_mb": workers["rss_first_worker_mb"],
         "process_peak_rss_mb": peak_rss_mb,
         "imitate_peak_rss_mb": imitate.get("imitate_peak_rss_mb"),
+        "batch_jobs": batch["jobs"] if batch else None,
+        "batch_jobs_per_min_1_worker": batch[1]["batch"] if batch else None,
+        "batch_jobs_per_min_2_workers": batch[2]["batch"] if batch else None,
+        "batch_speedup": batch[2]["batch"] / batch[1]["batch"] if batch else None,
+        "batch_command_jobs_per_min_1_worker": batch[1]["command"] if batch else None,
+        "batch_command_jobs_per_min_2_workers": batch[2]["command"] if batch else None,
         "machine": machine(),
         "repeats": repeats,
     }
@@ -289,6 +328,23 @@ def main() -> int:
     return 0
 
 
+def batch_section(f: dict) -> str:
+    """BENCHMARKS.md's batch table, or how to get it."""
+    if not f.get("batch_jobs"):
+        return ("Not measured in this run (`--batch JOBS` adds it; it needs `pip install -e \".[ray]\"`). "
+                "How batches run: [docs/batch.md](docs/batch.md).")
+    return f"""`scripts/batch_imitate.py --seed 0 … {f['batch_jobs'] - 1} --ray-workers N`: {f['batch_jobs']} jobs, each the
+default demo at the default settings of a job (`paper`, 30 candidates per step, one search env).
+"Batch" counts from handing out the first job to the last result (the workers' start-up
+included); "command" adds Ray's own start and stop. How batches run: [docs/batch.md](docs/batch.md).
+
+| Ray workers | jobs/min (batch) | jobs/min (command) |
+|---|---:|---:|
+| 1 | {f['batch_jobs_per_min_1_worker']:.2f} | {f['batch_command_jobs_per_min_1_worker']:.2f} |
+| 2 | {f['batch_jobs_per_min_2_workers']:.2f} | {f['batch_command_jobs_per_min_2_workers']:.2f} |
+| **2 / 1** | **{f['batch_speedup']:.2f}×** | {f['batch_command_jobs_per_min_2_workers'] / f['batch_command_jobs_per_min_1_worker']:.2f}× |"""
+
+
 def write_markdown(path: Path, f: dict, imitate: dict) -> None:
     def fmt(v, spec=".0f"):
         return "n/a" if v is None else format(v, spec)
@@ -296,7 +352,7 @@ def write_markdown(path: Path, f: dict, imitate: dict) -> None:
     ratio = f["imitate_default_wall_s"] / f["default_demo_duration_s"] if f["imitate_default_wall_s"] else None
     text = f"""# Benchmarks
 
-Measured by `python scripts/benchmark.py --json bench.json` (after `make venv` and
+Measured by `python scripts/benchmark.py --json bench.json --batch 8` (after `make venv` and
 `.venv/bin/pip install -e ".[benchmark]"`, or `make benchmark`), on: {f['machine']}.
 Every figure is a median over {f['repeats']} repeats taken side by side in one run.
 
@@ -332,7 +388,7 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 | wall time / demo duration | {fmt(ratio, '.2f')} |
 | memory one search worker adds (its env, stepper, buffers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
 | the first env of a process (robosuite's imports, MuJoCo, numba) | {fmt(f['first_worker_rss_mb'])} MB |
-| peak RSS of `imitate.py` on the default demo (1 worker) | {fmt(f['imitate_peak_rss_mb'])} MB |
+| peak RSS of `imitate.py` on the default demo ({imitate.get('imitate_metrics', {}).get('workers', '?')} workers) | {fmt(f['imitate_peak_rss_mb'])} MB |
 
 Workers are threads in one process: the compiled control step releases the GIL, so two search
 envs step at once on two cores without copying snapshots between processes, and a worker costs
@@ -342,8 +398,7 @@ Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
 
 ## Batch throughput
 
-Jobs per minute of `scripts/batch_imitate.py` with 1 and 2 Ray workers, and how to measure
-them: [docs/batch.md](docs/batch.md).
+{batch_section(f)}
 """
     path.write_text(text)
 

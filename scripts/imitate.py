@@ -21,7 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import ArgumentParser, default_workers, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 METHODS = ("paper", "cem", "cma", "baseline")
@@ -36,7 +36,8 @@ def main() -> int:
     parser.add_argument("--steer-gain", type=float, default=0.0, help="turn orientation targets towards the path, rad/m (0)")
     parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3, m per unit (100)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
-    parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs (1; same results)")
+    parser.add_argument("--workers", type=positive_int, default=default_workers(),
+                        help=f"parallel search envs, threads (this machine's cores, {default_workers()}; same results)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")
     parser.add_argument("--gap", default="default", help="sim-to-real gap: default (±30%%), strong (±50%%), none")
     parser.add_argument("--out", default=None, help="output folder (default: out/<demo>_<method>_s<seed>)")

@@ -10,10 +10,9 @@ purpose (:func:`inputs`, built once per session from the shipped demos) and chec
   the inputs (so a partial output, or a temporary file left behind, fails the case).
 
 In ``args`` and needles, ``{i}`` is the folder of broken inputs, ``{o}`` the case's empty output
-folder and ``{root}`` the repository; a needle ``a|b`` asks for either. Cases marked
-``xfail(strict=True)`` are known bugs in files owned by others; they turn into failures (to be
-unmarked) once fixed. Runs as root too: an unwritable output is a path under a regular file
-(``file.txt/out.hdf5``), which no one can create.
+folder and ``{root}`` the repository; a needle ``a|b`` asks for either. Runs as root too: an
+unwritable output is a path under a regular file (``file.txt/out.hdf5``), which no one can
+create.
 """
 
 from __future__ import annotations
@@ -34,7 +33,6 @@ from tests.conftest import DEFAULT_DEMO, ROOT
 DEFAULT_VIDEO = ROOT / "demos" / "default.mp4"
 DEFAULT_CAMERA = ROOT / "demos" / "default_camera.json"
 SCENE = ROOT / "demos" / "scenes" / "real_straight.json"
-HAS_BATCH = (ROOT / "scripts" / "batch_imitate.py").exists()
 
 #: A subprocess that takes longer than this is simulating: the check comes too late.
 TIMEOUT_S = 120
@@ -172,6 +170,7 @@ def inputs(tmp_path_factory) -> Path:
     for name in ("result.hdf5", "metrics.json", "trajectory.png"):
         (done / name).write_text("x")
     (folder / "dir.mp4").mkdir()  # a folder with a video's name
+    (folder / "folder.hdf5").mkdir()  # a folder with a demo's name
     (folder / "bad_checkpoint").mkdir()
     (folder / "bad_checkpoint" / "checkpoint.pkl").write_bytes(b"not a pickle")
     (folder / "curves").mkdir()  # make_curve_demos.py: the second of its two demos exists
@@ -208,34 +207,9 @@ VIDEO = "{root}/demos/default.mp4"
 ST = "--methods baseline --seeds 0 --out {o}/study"
 BA = "--method baseline --seed 0 --serial --no-progress --out {o}/batch"
 
-LATE_REACH = ("run.run_job (imitate.py, study.py, batch_imitate.py) never checks that the target stays on the table "
-              "and within the Panda's reach: it simulates an impossible trajectory (--method paper: 'simulation "
-              "fault' after 0-41 steps, exit 1, checkpoint.pkl left in --out; baseline: runs to the end, exit 0, "
-              "writes results). Fix: in run_job, after read_demo and before out.mkdir, call "
-              "demo.placement.check_reachable(demo.target_poses, scene, imitation.dominant_push_axis(poses), "
-              "base_xy, str(demo_path)) as demo.make.demo_from_targets does (plus the start pose box_init_pose).")
-LATE_SOURCE_VIDEO = ("imitate.py --video checks --source-video only after the whole run (run.render_outputs): "
-                     "it simulates, writes result.hdf5, metrics.json, trajectory.png and leaves checkpoint.pkl, "
-                     "then exits 2. Fix: in run.run_job, before read_demo, raise InputError if source_video is "
-                     "given and is not a file.")
-SOURCE_VIDEO_ALONE = ("imitate.py --source-video without --video is silently ignored (exit 0, a full run). Fix: in "
-                      "imitate.py, parser.error('--source-video: only with --video') like playback.py's --camera.")
-OUT_IS_FILE = ("imitate.py --out FILE (an existing regular file) passes run.check_output, then out.mkdir raises "
-               "FileExistsError: a traceback. Fix: in run.check_output, raise InputError(f'{out}: not a folder') "
-               "if out exists and is not a folder.")
-BATCH_OUT_IS_FILE = ("batch_imitate.py --out FILE (an existing regular file): run_batch only checks out.parent, "
-                     "then out.mkdir raises FileExistsError: a traceback. Fix: in batch.run_batch (and before "
-                     "--list), raise InputError(f'{out}: not a folder') if out exists and is not a folder.")
-LATE_DEMO = ("batch_imitate.py reads a demo only when its job runs: an unreadable or invalid demo becomes a "
-             "failed job (exit 1, 'failed: ...' on stderr, OUT/batch.json written) instead of an input error. "
-             "Fix: in batch.check_jobs, read_demo() each distinct demo (InputError) before any job starts.")
 
-
-def case(script: str, name: str, args: str, *needles: str, xfail: str | None = None):
-    marks = [pytest.mark.xfail(strict=True, reason=xfail)] if xfail else []
-    if script == BATCH:
-        marks.append(pytest.mark.skipif(not HAS_BATCH, reason="scripts/batch_imitate.py not written yet"))
-    return pytest.param(script, args, needles, marks=marks, id=f"{script[:-3]}-{name}")
+def case(script: str, name: str, args: str, *needles: str):
+    return pytest.param(script, args, needles, id=f"{script[:-3]}-{name}")
 
 
 CASES = [
@@ -390,13 +364,15 @@ CASES = [
     case(SYNTH, "out-under-file", "--out {i}/file.txt/demo.hdf5", "file.txt"),
     case(SYNTH, "out-exists", "--out {i}/exists.hdf5", "exists.hdf5", "exists"),
     case(SYNTH, "out-option-missing", "", "--out"),
+    case(SYNTH, "out-not-hdf5", "--out {o}/demo.mp4", "demo.mp4", ".hdf5"),
+    case(SYNTH, "out-is-folder", "--out {i}/done --force", "done", ".hdf5"),
+    case(SYNTH, "out-is-folder-hdf5", "--out {i}/folder.hdf5 --force", "folder.hdf5", "folder"),
     case(SYNTH, "seed-text", "--out {o}/demo.hdf5 --seed abc", "--seed"),
     # --- batch_imitate.py
     case(BATCH, "demo-missing", "--demo {i}/nope.hdf5 " + BA, "nope.hdf5", "not found"),
-    case(BATCH, "demo-text", "--demo {i}/text.hdf5 " + BA, "text.hdf5", "not an hdf5", xfail=LATE_DEMO),
-    case(BATCH, "pose-nan", "--demo {i}/nan_pose.hdf5 " + BA, "nan_pose.hdf5", "NaN", xfail=LATE_DEMO),
-    case(BATCH, "target-unreachable", "--demo {i}/unreachable.hdf5 " + BA, "unreachable.hdf5", "reach",
-         xfail=LATE_REACH),
+    case(BATCH, "demo-text", "--demo {i}/text.hdf5 " + BA, "text.hdf5", "not an hdf5"),
+    case(BATCH, "pose-nan", "--demo {i}/nan_pose.hdf5 " + BA, "nan_pose.hdf5", "NaN"),
+    case(BATCH, "target-unreachable", "--demo {i}/unreachable.hdf5 " + BA, "unreachable.hdf5", "reach"),
     case(BATCH, "jobs-missing", "--jobs {i}/nope.json --serial --out {o}/batch", "nope.json", "not found"),
     case(BATCH, "jobs-empty", "--jobs {i}/empty.json --serial --out {o}/batch", "empty.json"),
     case(BATCH, "jobs-not-json", "--jobs {i}/text.json --serial --out {o}/batch", "text.json", "JSON"),
@@ -408,8 +384,7 @@ CASES = [
     case(BATCH, "gap-unknown", "--gap huge " + BA, "--gap", "huge"),
     case(BATCH, "out-folder-missing", "--method baseline --seed 0 --serial --out {o}/no/batch",
          "{o}/no/batch", "does not exist"),
-    case(BATCH, "out-is-file", "--method baseline --seed 0 --serial --out {i}/file.txt", "file.txt",
-         xfail=BATCH_OUT_IS_FILE),
+    case(BATCH, "out-is-file", "--method baseline --seed 0 --serial --out {i}/file.txt", "file.txt"),
     case(BATCH, "out-under-file", "--method baseline --seed 0 --serial --out {i}/file.txt/batch", "file.txt"),
 ]
 

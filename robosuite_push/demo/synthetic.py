@@ -780,6 +780,11 @@ def make_synthetic_demo(
     from robosuite_push.vision.extract import extract_trajectory
 
     paths = output_paths(demo_path)
+    if paths["demo"].suffix.lower() not in (".hdf5", ".h5"):
+        raise InputError(f"{paths['demo']}: the demo file must end in .hdf5 (the video and camera file go beside it)")
+    folders = [str(p) for p in paths.values() if p.is_dir()]
+    if folders:
+        raise InputError(f"{', '.join(folders)}: is a folder, not a file")
     if not paths["demo"].parent.is_dir():
         raise InputError(f"{paths['demo']}: folder {paths['demo'].parent} does not exist")
     existing = [str(p) for p in paths.values() if p.exists()]
