@@ -221,9 +221,9 @@ def imitate_wall_time() -> dict:
     metrics = json.loads((out_dir / "metrics.json").read_text())
     child_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     return {"imitate_default_wall_s": wall, "default_demo_duration_s": demo.duration,
-            "imitate_metrics": {k: metrics[k] for k in ("mean_position_error_cm", "method", "samples",
-                                                         "horizon", "workers", "candidate_evaluations")
-                                if k in metrics},
+            "imitate_metrics": {**{k: metrics[k] for k in ("mean_position_error_cm", "mean_yaw_error_deg",
+                                                            "candidate_evaluations") if k in metrics},
+                                **metrics.get("settings", {})},
             "imitate_peak_rss_mb": child_rss_mb}
 
 
@@ -387,7 +387,7 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 | the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
 | wall time / demo duration | {fmt(ratio, '.2f')} |
 | memory one search worker adds (its env, stepper, buffers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
-| the first env of a process (robosuite's imports, MuJoCo, numba) | {fmt(f['first_worker_rss_mb'])} MB |
+| memory the evaluator's first worker adds (robosuite already imported) | {fmt(f['first_worker_rss_mb'])} MB |
 | peak RSS of `imitate.py` on the default demo ({imitate.get('imitate_metrics', {}).get('workers', '?')} workers) | {fmt(f['imitate_peak_rss_mb'])} MB |
 
 Workers are threads in one process: the compiled control step releases the GIL, so two search
