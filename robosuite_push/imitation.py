@@ -59,6 +59,9 @@ class ImitationConfig:
             gain ``k`` the orientation targets of the search are turned towards the path by
             ``atan(k · lateral error)`` (0 = eq. 3 as the report has it). Metrics always use the
             true targets.
+        w_v: seconds. Adds ``w_v ‖v − v*‖`` to each candidate's cost, ``v`` the box's simulated
+            velocity and ``v*`` the targets' (central differences): a one-step search that sees
+            only positions catches up too hard and overshoots — a pushed box cannot be braked.
         identification: fit the search env's box mass and friction online; ``None``: off.
         fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
         workers: search envs evaluating candidates in parallel (same results as 1).
@@ -70,6 +73,7 @@ class ImitationConfig:
     push_axis: int | None = None
     horizon: int = 1
     steer_gain: float = 0.0
+    w_v: float = 0.0
     identification: IdentificationConfig | None = None
     fast: bool = True
     workers: int = 1
@@ -215,7 +219,8 @@ def imitate(
     execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
     evaluator = make_evaluator(lambda: StateCloningWrapper(make_env(env_info)), config.workers, geometry,
-                               config.w_l, config.horizon, fast=config.fast)
+                               config.w_l, config.horizon, fast=config.fast, w_v=config.w_v)
+    target_vel = target_velocities(target_poses, 1.0 / CONTROL_FREQ)
     identifier = None
     if config.identification is not None:
         identifier = OnlineIdentifier(evaluator, read_dynamics(evaluator.env), config.identification, config.seed)
@@ -251,7 +256,8 @@ def imitate(
                 best_push, best_action = pushes[0], push_action(exe, pushes[0], geometry)
                 continue
             aims = steer_targets(box_pose, target_poses[i + 1 : i + 1 + config.horizon], config.steer_gain)
-            cand_costs, cand_actions, outcomes = evaluator.evaluate(snapshot, pushes, aims)
+            cand_costs, cand_actions, outcomes = evaluator.evaluate(snapshot, pushes, aims,
+                                                                    target_vel[i + 1 : i + 1 + config.horizon])
             cand_costs += np.array([p.penalty for p in pushes])
             method.tell(pushes, cand_costs)
             k = int(np.argmin(cand_costs))
@@ -347,6 +353,12 @@ def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             pickle.dump(saved, f, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def target_velocities(target_poses: np.ndarray, dt: float) -> np.ndarray:
+    """(T, 3) linear velocities of the targets (T, 7), m/s: central differences, one-sided at
+    the ends; ``dt`` the time between targets, s."""
+    return np.gradient(np.asarray(target_poses, dtype=float)[:, :3], dt, axis=0)
 
 
 def steer_targets(box_pose: np.ndarray, targets: np.ndarray, gain: float) -> np.ndarray:

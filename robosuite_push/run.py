@@ -34,24 +34,29 @@ class JobSettings:
 
     Attributes:
         method: ``paper``, ``cem``, ``cma`` or ``baseline``.
-        samples: candidate evaluations per step (``None``: the method's default).
+        samples: candidate evaluations per step (``None``: the method's own default, the report's 30
+            for ``paper``).
         seed: seeds the execution env's dynamics and the search.
         gap: ``default``, ``strong`` or ``none``.
         horizon: control steps each candidate is scored over.
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
+        w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
+        force_cost: metres per newton of push force added to the search's cost (0: none).
         identify: fit the box's mass and friction online.
         workers: parallel search envs (results do not depend on it).
         baseline: also run the baseline for comparison.
     """
 
     method: str = "paper"
-    samples: int | None = None
+    samples: int | None = 100
     seed: int = 0
     gap: str = "default"
     horizon: int = 1
     steer_gain: float = 0.0
     w_l: float = 100.0
+    w_v: float = 0.05
+    force_cost: float = 1e-5
     identify: bool = False
     workers: int = 1
     baseline: bool = False
@@ -67,7 +72,7 @@ class JobSettings:
 
     def imitation_config(self) -> ImitationConfig:
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
-                               steer_gain=self.steer_gain, workers=self.workers,
+                               steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None)
 
 
@@ -117,7 +122,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     demo = read_demo(demo_path)
     check_demo_reachable(demo, str(demo_path))
     config = settings.imitation_config()
-    method = make_method(settings.method, settings.samples)
+    method = make_method(settings.method, settings.samples, settings.force_cost)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / CHECKPOINT
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,

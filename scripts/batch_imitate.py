@@ -37,10 +37,12 @@ def main() -> int:
     jobs.add_argument("--method", nargs="+", default=None, choices=METHODS, help="search methods (paper)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
-    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (30)")
+    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (100)")
     settings.add_argument("--horizon", type=positive_int, default=None, help="control steps per candidate (1)")
     settings.add_argument("--steer-gain", type=float, default=None, help="rad/m (0)")
     settings.add_argument("--w-l", type=float, default=None, help="orientation weight of eq. 3 (100)")
+    settings.add_argument("--w-v", type=float, default=None, help="weight of the velocity error, s (0.05)")
+    settings.add_argument("--force-cost", type=float, default=None, help="cost of push force, m/N (1e-5)")
     settings.add_argument("--identify", action="store_true", default=None, help="fit mass and friction online")
     settings.add_argument("--workers", type=positive_int, default=None,
                           help="parallel search envs per job (1); each job reserves that many CPUs")
@@ -61,7 +63,8 @@ def main() -> int:
     from robosuite_push.batch import check_out, cross_product, plan, read_jobs, run_batch
 
     given = {name: getattr(args, name) for name in
-             ("samples", "horizon", "steer_gain", "w_l", "identify", "workers", "gap", "baseline")
+             ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "workers", "gap",
+              "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

@@ -31,10 +31,14 @@ def main() -> int:
     parser = ArgumentParser(prog="imitate.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demo", default=str(DEFAULT_DEMO), help="demo file (default: demos/default.hdf5)")
     parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
-    parser.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (30)")
+    parser.add_argument("--samples", type=positive_int, default=100, help="candidate evaluations per step (100)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="control steps each candidate is scored over (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0, help="turn orientation targets towards the path, rad/m (0)")
     parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3, m per unit (100)")
+    parser.add_argument("--w-v", type=float, default=0.05,
+                        help="weight of the box's velocity error in the cost, s (0.05; 0 = eq. 3 alone)")
+    parser.add_argument("--force-cost", type=float, default=1e-5,
+                        help="cost of push force, m/N (1e-5; 0 = eq. 3 alone)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--workers", type=positive_int, default=default_workers(),
                         help=f"parallel search envs, threads (this machine's cores, {default_workers()}; same results)")
@@ -56,7 +60,8 @@ def main() -> int:
     from robosuite_push.run import CHECKPOINT, JobSettings, run_job
 
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
-                           horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, identify=args.identify,
+                           horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
+                           force_cost=args.force_cost, identify=args.identify,
                            workers=args.workers, baseline=args.baseline)
     demo_path = Path(args.demo)
     out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"

@@ -33,6 +33,9 @@ def main() -> int:
     parser.add_argument("--horizon", type=positive_int, default=1, help="horizon of cem/cma (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0, help="steering gain of cem/cma, rad/m (0)")
     parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3 (100)")
+    parser.add_argument("--w-v", type=float, default=0.05, help="weight of the velocity error, s (0.05; 0: eq. 3)")
+    parser.add_argument("--force-cost", type=float, default=1e-5, help="cost of push force, m/N (1e-5; 0: eq. 3)")
+    parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
     parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs per job (1)")
     parser.add_argument("--out", default=str(ROOT / "out" / "study"), help="results folder (out/study)")
@@ -70,8 +73,10 @@ def main() -> int:
                     settings = JobSettings(
                         method=method, samples=None if method == "baseline" else samples, seed=seed, gap=args.gap,
                         horizon=args.horizon if searched else 1, steer_gain=args.steer_gain if searched else 0.0,
-                        w_l=args.w_l, workers=args.workers)
-                    folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}_s{seed}"
+                        w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
+                        identify=args.identify and method != "baseline")
+                    tag = "_id" if settings.identify else ""
+                    folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     try:
         out.mkdir(parents=True, exist_ok=True)

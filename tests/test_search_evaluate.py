@@ -28,18 +28,36 @@ def pushing():
     return info, snapshot, geometry, pushes, targets
 
 
-def evaluator(info, geometry, horizon, fast=True):
-    return SerialEvaluator(StateCloningWrapper(make_env(info)), geometry, 20.0, horizon, fast=fast)
+def evaluator(info, geometry, horizon, fast=True, w_v=0.0):
+    return SerialEvaluator(StateCloningWrapper(make_env(info)), geometry, 20.0, horizon, fast=fast, w_v=w_v)
 
 
-@pytest.mark.parametrize("horizon", [1, 3])
-def test_compiled_batch_is_robosuite_step_with_push_action(pushing, horizon):
+@pytest.mark.parametrize("horizon, w_v", [(1, 0.0), (3, 0.0), (3, 0.05)])
+def test_compiled_batch_is_robosuite_step_with_push_action(pushing, horizon, w_v):
     """One compiled call per batch gives what restore + push_action + env.step give."""
     info, snapshot, geometry, pushes, targets = pushing
-    fast, slow = evaluator(info, geometry, horizon), evaluator(info, geometry, horizon, fast=False)
-    for got, want in zip(fast.evaluate(snapshot, pushes, targets), slow.evaluate(snapshot, pushes, targets)):
+    velocities = np.tile([0.0, 0.08, 0.0], (3, 1))
+    fast, slow = evaluator(info, geometry, horizon, w_v=w_v), evaluator(info, geometry, horizon, False, w_v)
+    for got, want in zip(fast.evaluate(snapshot, pushes, targets, velocities),
+                         slow.evaluate(snapshot, pushes, targets, velocities)):
         np.testing.assert_allclose(got, want, atol=1e-8, rtol=0)
     assert fast.evaluations == slow.evaluations == len(pushes) * horizon
+
+
+def test_velocity_term_adds_the_velocity_error(pushing):
+    """w_v ‖v − v*‖ on top of eq. 3: the costs differ by w_v times the box's speed error."""
+    info, snapshot, geometry, pushes, targets = pushing
+    plain, weighted = evaluator(info, geometry, 1), evaluator(info, geometry, 1, w_v=0.1)
+    velocities = np.array([[0.0, 0.05, 0.0]])
+    extra = weighted.evaluate(snapshot, pushes, targets, velocities)[0] - plain.evaluate(snapshot, pushes, targets)[0]
+    env = weighted.env
+    for k in (0, 5):
+        action = weighted.evaluate(snapshot, pushes[k : k + 1], targets)[1][0]
+        weighted.restore(snapshot)
+        weighted.step(action)
+        speed_error = np.linalg.norm(env.sim.data.qvel[env.box_qvel_adr : env.box_qvel_adr + 3] - velocities[0])
+        assert extra[k] == pytest.approx(0.1 * speed_error, abs=1e-9)
+    assert np.all(extra > 0)
 
 
 def test_a_faulting_push_is_rejected_on_both_paths(pushing):

@@ -44,11 +44,13 @@ class SerialEvaluator:
             the moving box, the cost summed over the steps (receding horizon: only the first
             step is executed).
         fast: step with the compiled OSC (default) rather than robosuite's ``env.step``.
+        w_v: weight of the box's velocity error in the cost, seconds: ``w_v ‖v − v*‖`` is added
+            to eq. 3 at every step (0: eq. 3 alone).
     """
 
     def __init__(self, search: StateCloningWrapper, geometry: PushGeometry, w_l: float, horizon: int = 1,
-                 fast: bool = True) -> None:
-        self.search, self.geometry, self.w_l, self.horizon = search, geometry, w_l, horizon
+                 fast: bool = True, w_v: float = 0.0) -> None:
+        self.search, self.geometry, self.w_l, self.horizon, self.w_v = search, geometry, w_l, horizon, w_v
         self.env = unwrap(search)
         self.evaluations = 0
         self.rejected: dict[str, int] = {}
@@ -79,13 +81,15 @@ class SerialEvaluator:
         self.search.step(action)
         return self.env.box_pose
 
-    def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
+    def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray,
+                 velocities: np.ndarray | None = None):
         """Score ``pushes`` from ``snapshot``.
 
         Args:
             snapshot: the execution env's state now.
             pushes: N candidates.
             targets: (H', 7) the next targets (fewer than ``horizon`` near the end).
+            velocities: (H', 3) the targets' linear velocities, m/s (for ``w_v``; default zeros).
 
         Returns:
             costs: (N,) eq. 3 summed over the horizon; ``inf`` for a candidate whose simulation
@@ -95,8 +99,10 @@ class SerialEvaluator:
             outcomes: (N, 7) the box pose after each candidate's first step.
         """
         steps = min(self.horizon, len(targets))
+        velocities = np.zeros((steps, 3)) if velocities is None else np.asarray(velocities, dtype=float)[:steps]
         if self.stepper is not None:
-            return self._evaluate_compiled(snapshot, pushes, targets[:steps])
+            return self._evaluate_compiled(snapshot, pushes, targets[:steps], velocities)
+        box_vel = self.env.sim.data.qvel[self.env.box_qvel_adr : self.env.box_qvel_adr + 3]
         n = len(pushes)
         costs, actions, outcomes = np.zeros(n), np.empty((n, 6)), np.empty((n, 7))
         warnings = self.env.sim.data._data.warning
@@ -118,9 +124,12 @@ class SerialEvaluator:
                     costs[k] = np.inf
                     break
                 costs[k] += pose_cost(pose, targets[h], self.w_l)[0]
+                if self.w_v:
+                    costs[k] += self.w_v * float(np.linalg.norm(box_vel - velocities[h]))
         return costs, actions, outcomes
 
-    def _evaluate_compiled(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
+    def _evaluate_compiled(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray,
+                           velocities: np.ndarray):
         """:meth:`evaluate` in one compiled call (:meth:`FastStepper.push_batch`), GIL released."""
         from robosuite_push.search.fast_step import FAULTS, PushArrays
 
@@ -134,7 +143,7 @@ class SerialEvaluator:
             forces=np.array([p.f for p in pushes], dtype=float),
             rod_radius=ROD_RADIUS, site_z=self.geometry.site_z, rotvec=DOWN_ROTVEC)
         costs, goals, outcomes, codes, simulated = self.stepper.push_batch(snapshot, batch, targets, self.w_l,
-                                                                           self._limits)
+                                                                           self._limits, velocities, self.w_v)
         self.evaluations += simulated
         for code in codes[codes > 0]:
             reason = FAULTS[code]
@@ -177,10 +186,10 @@ class ParallelEvaluator:
     """
 
     def __init__(self, make_search, workers: int, geometry: PushGeometry, w_l: float, horizon: int = 1,
-                 fast: bool = True) -> None:
+                 fast: bool = True, w_v: float = 0.0) -> None:
         from concurrent.futures import ThreadPoolExecutor
 
-        self.workers = [SerialEvaluator(make_search(), geometry, w_l, horizon, fast) for _ in range(workers)]
+        self.workers = [SerialEvaluator(make_search(), geometry, w_l, horizon, fast, w_v) for _ in range(workers)]
         self.geometry, self.horizon = geometry, horizon
         self._pool = ThreadPoolExecutor(max_workers=max(workers - 1, 1), thread_name_prefix="search")
 
@@ -201,13 +210,14 @@ class ParallelEvaluator:
                 out[k] = out.get(k, 0) + v
         return out
 
-    def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray):
+    def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray,
+                 velocities: np.ndarray | None = None):
         """As :meth:`SerialEvaluator.evaluate`, the batch split among the workers."""
         chunks = [list(idx) for idx in np.array_split(np.arange(len(pushes)), len(self.workers))]
         # The calling thread evaluates the first chunk itself: one thread wake-up fewer per batch.
-        jobs = [self._pool.submit(w.evaluate, snapshot, [pushes[i] for i in idx], targets)
+        jobs = [self._pool.submit(w.evaluate, snapshot, [pushes[i] for i in idx], targets, velocities)
                 for w, idx in zip(self.workers[1:], chunks[1:]) if idx]
-        parts = [self.workers[0].evaluate(snapshot, [pushes[i] for i in chunks[0]], targets)]
+        parts = [self.workers[0].evaluate(snapshot, [pushes[i] for i in chunks[0]], targets, velocities)]
         parts += [job.result() for job in jobs]
         return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
 
@@ -236,8 +246,8 @@ class ParallelEvaluator:
 
 
 def make_evaluator(make_search, workers: int, geometry: PushGeometry, w_l: float, horizon: int = 1,
-                   fast: bool = True):
+                   fast: bool = True, w_v: float = 0.0):
     """A :class:`SerialEvaluator` for one worker, else a :class:`ParallelEvaluator`."""
     if workers <= 1:
-        return SerialEvaluator(make_search(), geometry, w_l, horizon, fast)
-    return ParallelEvaluator(make_search, workers, geometry, w_l, horizon, fast)
+        return SerialEvaluator(make_search(), geometry, w_l, horizon, fast, w_v)
+    return ParallelEvaluator(make_search, workers, geometry, w_l, horizon, fast, w_v)

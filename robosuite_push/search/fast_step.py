@@ -461,8 +461,9 @@ def _box_fault(pose, rest_z, table_xy, table_half, cos_tilt) -> int:
 @numba.njit(cache=True, nogil=True)
 def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl,
                 sid, dofs, qadr, acts, lo, hi, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr, mfull, tau,
-                box_adr, warnings, press0, vel0, contacts, normals, directions, forces, rod_radius, site_z,
-                targets, w_l, rest_z, table_xy, table_half, cos_tilt, costs, goals, outcomes, codes) -> int:
+                box_adr, box_vadr, warnings, press0, vel0, contacts, normals, directions, forces, rod_radius,
+                site_z, targets, target_vel, w_l, w_v, rest_z, table_xy, table_half, cos_tilt, costs, goals, outcomes,
+                codes) -> int:
     """Evaluate N pushes from one state, each held for H = len(targets) control steps.
 
     Per push ``k``: ``mj_setState(physics)``; then at each step the IK of
@@ -474,7 +475,8 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
     and read Λ⁻¹ and v from the last substep, as the controller's synced state holds them.
 
     Inputs: ``contacts``, ``normals``, ``directions`` (N, 3) world frame, m and unit vectors;
-    ``forces`` (N,) N; ``targets`` (H, 7). Outputs (written): ``costs`` (N,) (``inf`` on a fault),
+    ``forces`` (N,) N; ``targets`` (H, 7); ``target_vel`` (H, 3) the targets' velocities, m/s,
+    weighted by ``w_v`` (s) in the cost. Outputs (written): ``costs`` (N,) (``inf`` on a fault),
     ``goals`` (N, 3) step 0's goal position, ``outcomes`` (N, 7) the box after step 0, ``codes``
     (N,) fault codes. Returns the number of control steps simulated.
     """
@@ -556,6 +558,11 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
             for i in range(4):
                 dot += pose[3 + i] * targets[h, 3 + i]
             costs[k] += np.sqrt(dist) + w_l * (1.0 - abs(dot))
+            if w_v != 0.0:
+                dv = 0.0
+                for i in range(3):
+                    dv += (qvel[box_vadr + i] - target_vel[h, i]) ** 2
+                costs[k] += w_v * np.sqrt(dv)
     return simulated
 
 
@@ -627,6 +634,7 @@ class FastStepper:
         initial_joint: (n,) nullspace target, rad (the controller's; :meth:`restore` sets it).
         uncouple: robosuite's ``uncouple_pos_ori``.
         box_qpos_adr: qpos address of the box's free joint (7 values).
+        box_qvel_adr: qvel address of the box's free joint (6 values: linear m/s, angular rad/s).
         loop: ``"numba"`` (one compiled function per call) or ``"python"`` (module docstring).
         pivot_fallback: relative Cholesky pivot under which an inversion goes to LAPACK
             (``inf``: always, i.e. robosuite's own inv/pinv calls).
@@ -648,6 +656,7 @@ class FastStepper:
     initial_joint: np.ndarray
     uncouple: bool
     box_qpos_adr: int
+    box_qvel_adr: int = 0
     loop: str = "numba"
     pivot_fallback: float = PIVOT_FALLBACK
     controller: Any = field(default=None, repr=False)
@@ -705,6 +714,7 @@ class FastStepper:
             initial_joint=np.array(controller.initial_joint, dtype=float),
             uncouple=bool(controller.uncoupling),
             box_qpos_adr=int(env.box_qpos_adr),
+            box_qvel_adr=int(env.box_qvel_adr),
             loop=loop,
             pivot_fallback=float(pivot_fallback),
             controller=controller,
@@ -818,7 +828,8 @@ class FastStepper:
         return np.array(self._box[:H])
 
     def push_batch(self, snapshot: Snapshot, pushes: "PushArrays", targets: np.ndarray, w_l: float,
-                   limits: "FaultLimits") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+                   limits: "FaultLimits", target_vel: np.ndarray | None = None,
+                   w_v: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """Evaluate N pushes from ``snapshot``, IK and all, in one compiled call that releases
         the GIL (so workers in threads run in parallel).
 
@@ -833,6 +844,8 @@ class FastStepper:
             targets: (H, 7) the targets of the H steps each push is held for.
             w_l: orientation weight of eq. 3.
             limits: when a simulated box pose counts as a fault.
+            target_vel: (H, 3) the targets' velocities, m/s (default zeros).
+            w_v: weight of the box's velocity error ``‖v − v*‖`` in the cost, seconds (0: eq. 3).
 
         Returns:
             costs (N,) eq. 3 summed over the steps, ``inf`` on a fault; goals (N, 3) step 0's
@@ -840,6 +853,10 @@ class FastStepper:
             (:data:`FAULTS`); the number of control steps simulated.
         """
         from robosuite_push.control.ik import press_terms
+
+        targets = np.ascontiguousarray(targets, dtype=float)
+        target_vel = (np.zeros((len(targets), 3)) if target_vel is None
+                      else np.ascontiguousarray(target_vel, dtype=float).reshape(len(targets), 3))
 
         state = snapshot.controllers[self.snapshot_index]
         self.initial_joint[:] = state["initial_joint"]
@@ -853,9 +870,9 @@ class FastStepper:
             self.n_substeps, qpos, qvel, bias, sxpos, sxmat, qM, ctrl, self.site_id, self.dofs, self.qpos_adr,
             self.actuators, self.ctrl_low, self.ctrl_high, self._goal_ori[0], self.kp, self.kd, self.initial_joint,
             self.uncouple, self.pivot_fallback, self._ws, self._jacp, self._jacr, self._mfull, self._tau,
-            self.box_qpos_adr, self._warnings, press, velocity, pushes.contacts, pushes.normals, pushes.directions,
-            pushes.forces, pushes.rod_radius, pushes.site_z, np.ascontiguousarray(targets, dtype=float), float(w_l),
-            limits.rest_z, limits.table_xy, limits.table_half, limits.cos_tilt, costs, goals, outcomes, codes)
+            self.box_qpos_adr, self.box_qvel_adr, self._warnings, press, velocity, pushes.contacts, pushes.normals,
+            pushes.directions, pushes.forces, pushes.rod_radius, pushes.site_z,
+            np.ascontiguousarray(targets, dtype=float), target_vel, float(w_l), float(w_v), limits.rest_z, limits.table_xy, limits.table_half, limits.cos_tilt, costs, goals, outcomes, codes)
         return costs, goals, outcomes, codes, int(simulated)
 
     def sync_controller(self) -> None:

@@ -82,6 +82,7 @@ class PushParameterization:
             rod–box friction cone, so the rod does not slip).
         regularization: cost (metres) of ``x1 = ±1`` or ``x2 = ±1``, quadratic in between: when
             the outcome does not tell (the rod not yet touching), the push stays central.
+        force_cost: metres per newton added to the cost (see :class:`PaperSearch`).
     """
 
     f_min: float = 0.0
@@ -89,6 +90,7 @@ class PushParameterization:
     margin: float = 0.005
     max_angle: float = 0.3
     regularization: float = 0.0005
+    force_cost: float = 0.0
     dim: ClassVar[int] = 3
 
     #: Where a search starts before its first step: no force, face centre, along the normal.
@@ -100,7 +102,7 @@ class PushParameterization:
         contact = ctx.face_centre + x[1] * max(ctx.face_half_width - self.margin, 0.0) * ctx.tangent
         angle = x[2] * self.max_angle
         direction = np.cos(angle) * ctx.normal + np.sin(angle) * ctx.tangent
-        penalty = self.regularization * float(x[1] ** 2 + x[2] ** 2)
+        penalty = self.regularization * float(x[1] ** 2 + x[2] ** 2) + self.force_cost * float(f)
         return Push(float(f), contact, ctx.normal, direction, x=np.array(x), penalty=penalty)
 
 
@@ -121,6 +123,9 @@ class PaperSearch:
         f_min, f_max: force range, newtons (the report's 100–200 was a joint-torque cap).
         half_width: half-width of the sampling square, metres.
         w_p: weight of the error in the centre's shift (dimensionless).
+        force_cost: metres per newton added to a candidate's cost (0: the report). Breaks the
+            ties of a step whose candidates do not yet touch the box towards the gentlest push,
+            so that the rod does not arrive at speed and knock the box ahead of its target.
     """
 
     samples: int = 30
@@ -128,6 +133,7 @@ class PaperSearch:
     f_max: float = 20.0
     half_width: float = 0.01
     w_p: float = 1.0
+    force_cost: float = 0.0
     name: str = "paper"
     searches: ClassVar[bool] = True
 
@@ -145,7 +151,7 @@ class PaperSearch:
         forces = rng.uniform(self.f_min, self.f_max, self.samples)
         offsets = rng.uniform(-self.half_width, self.half_width, (self.samples, 2))
         contacts = centre + offsets[:, :1] * ctx.normal + offsets[:, 1:] * ctx.tangent
-        return [Push(float(f), c, ctx.normal) for f, c in zip(forces, contacts)]
+        return [Push(float(f), c, ctx.normal, penalty=self.force_cost * float(f)) for f, c in zip(forces, contacts)]
 
     def tell(self, pushes: list[Push], costs: np.ndarray) -> None:
         """Random search keeps no state between steps."""
@@ -305,7 +311,13 @@ class ConstantPush:
 METHODS = {"paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
 
 
-def make_method(name: str, samples: int | None = None) -> Method:
-    """A method by its ``--method`` name, with ``samples`` evaluations per step if given."""
+def make_method(name: str, samples: int | None = None, force_cost: float = 0.0) -> Method:
+    """A method by its ``--method`` name, with ``samples`` evaluations per step if given and
+    ``force_cost`` (m/N) added to each candidate's cost."""
     cls = METHODS[name]
-    return cls(samples=samples) if samples and cls is not ConstantPush else cls()
+    if cls is ConstantPush:
+        return cls()
+    kwargs: dict = {"samples": samples} if samples else {}
+    if cls is PaperSearch:
+        return cls(force_cost=force_cost, **kwargs)
+    return cls(params=PushParameterization(force_cost=force_cost), **kwargs)

@@ -1,0 +1,58 @@
+"""Search methods: the ask/tell interface, the parameterisation and the cost terms they carry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosuite_push.control.ik import face_frame
+from robosuite_push.imitation import target_velocities
+from robosuite_push.search.methods import (CEMSearch, CMASearch, ConstantPush, PaperSearch, PushParameterization,
+                                           StepContext, make_method)
+
+
+@pytest.fixture
+def ctx():
+    pose = np.array([-0.15, -0.1, 0.07, 1.0, 0.0, 0.0, 0.0])
+    centre, normal, tangent = face_frame(pose, 2, (0.2, 0.14, 0.14))
+    return StepContext(0, pose, pose, pose, 0.0, centre, normal, tangent, 0.1)
+
+
+@pytest.mark.parametrize("name", ["paper", "cem", "cma"])
+def test_force_cost_is_a_penalty_per_newton(name, ctx):
+    method = make_method(name, 12, force_cost=1e-5)
+    method.begin(ctx, np.random.default_rng(0))
+    pushes = method.ask()
+    plain = make_method(name, 12)
+    plain.begin(ctx, np.random.default_rng(0))
+    for push, same in zip(pushes, plain.ask()):
+        assert push.f == same.f
+        assert push.penalty - same.penalty == pytest.approx(1e-5 * push.f, abs=1e-15)
+
+
+def test_make_method_defaults():
+    assert make_method("paper").samples == 30  # the report's N
+    assert make_method("paper", 100).samples == 100
+    assert isinstance(make_method("cem", 20), CEMSearch) and isinstance(make_method("cma"), CMASearch)
+    assert isinstance(make_method("baseline", 50), ConstantPush)
+    assert make_method("paper").force_cost == 0.0
+
+
+def test_parameterization_maps_the_unit_box(ctx):
+    params = PushParameterization()
+    low, high = params.to_push(np.array([-1.0, 0.0, 0.0]), ctx), params.to_push(np.array([1.0, 1.0, 1.0]), ctx)
+    assert low.f == params.f_min and high.f == params.f_max
+    np.testing.assert_allclose(low.contact, ctx.face_centre)
+    assert np.degrees(np.arccos(high.direction @ ctx.normal)) == pytest.approx(np.degrees(params.max_angle))
+    assert low.penalty == 0.0 and high.penalty == pytest.approx(2 * params.regularization)
+
+
+def test_target_velocities_are_central_differences():
+    t = np.arange(6) * 0.05
+    poses = np.zeros((6, 7))
+    poses[:, 3] = 1.0
+    poses[:, 1] = 0.1 * t + 0.5 * t**2  # y: v = 0.1 + t
+    v = target_velocities(poses, 0.05)
+    assert v.shape == (6, 3)
+    np.testing.assert_allclose(v[1:-1, 1], 0.1 + t[1:-1], atol=1e-12)
+    np.testing.assert_allclose(v[:, [0, 2]], 0.0)
