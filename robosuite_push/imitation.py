@@ -39,7 +39,7 @@ from robosuite_push.errors import InputError
 from robosuite_push.metrics import summary
 from robosuite_push.outputs.files import atomic_path
 from robosuite_push.search.evaluate import SerialEvaluator, fault, make_evaluator
-from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
+from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier, dynamics_summary
 from robosuite_push.search.methods import Method, StepContext
 
 
@@ -270,7 +270,7 @@ def imitate(
         if identifier is not None:
             if not method.searches:
                 a["predicted"][i] = evaluator.predict(snapshot, best_action)
-            identifier.apply(np.zeros(2))
+            identifier.apply(np.zeros(3))
             a["nominal_predicted"][i] = evaluator.predict(snapshot, best_action)
             identifier.apply()
         run.states.append(exe.sim.get_state().flatten())
@@ -404,9 +404,8 @@ def _identification_report(identifier: OnlineIdentifier, dynamics: dict[str, Any
     true = dynamics["drawn"]
     return {
         "estimated": identifier.estimate(),
-        "true": {"box_mass": true["box_mass"], "contact_friction": true["contact_friction"],
-                 "friction_force_n": true["box_mass"] * true["contact_friction"] * 9.81},
-        "nominal": {"box_mass": identifier.nominal_mass, "contact_friction": identifier.nominal_friction},
+        "true": dynamics_summary(true["box_mass"], true["box_friction"][0], true["table_friction"][0]),
+        "nominal": dynamics_summary(*map(float, identifier.nominal)),
         "prediction_error_mm": {"first_half": float(err[:half].mean()), "second_half": float(err[half:].mean())},
         "nominal_prediction_error_mm": {"first_half": float(nom[:half].mean()),
                                         "second_half": float(nom[half:].mean())},

@@ -83,8 +83,12 @@ def test_identification_reports_estimates(short_demo):
     config = ImitationConfig(seed=2, identification=IdentificationConfig(window=4, every=4, generations=2))
     result = imitate(info, targets, PaperSearch(samples=8), config, progress=False)
     ident = result.metrics["identification"]
-    assert set(ident["estimated"]) == {"box_mass", "contact_friction", "friction_force_n"}
-    assert ident["true"]["box_mass"] == result.execution_dynamics["drawn"]["box_mass"]
+    keys = {"box_mass", "box_friction", "table_friction", "contact_friction", "friction_force_n"}
+    assert set(ident["estimated"]) == set(ident["true"]) == keys
+    drawn = result.execution_dynamics["drawn"]
+    assert ident["true"]["box_mass"] == drawn["box_mass"]
+    assert ident["true"]["contact_friction"] == drawn["contact_friction"]
+    assert ident["true"]["table_friction"] == drawn["table_friction"][0]
     assert ident["history"]
 
 

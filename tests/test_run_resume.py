@@ -29,13 +29,16 @@ def imitate_cmd(demo, out, *extra):
             "--samples", "6", "--seed", "4", "--no-progress", *extra]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig):
+@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGTERM, ("--identify",))],
+                         ids=["sigint", "sigterm-identify"])
+def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra):
+    """With --identify the checkpoint also carries the identifier's window and its optimizer."""
     full = tmp_path / "full"
-    subprocess.run(imitate_cmd(short_demo, full), check=True, capture_output=True, timeout=600)
+    subprocess.run(imitate_cmd(short_demo, full, *extra), check=True, capture_output=True, timeout=600)
 
     out = tmp_path / "interrupted"
-    proc = subprocess.Popen(imitate_cmd(short_demo, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(imitate_cmd(short_demo, out, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     checkpoint = out / "checkpoint.pkl"
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:
@@ -55,7 +58,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig):
     assert "--resume" in stderr
     assert checkpoint.exists() and not (out / "result.hdf5").exists() and not (out / "metrics.json").exists()
 
-    subprocess.run(imitate_cmd(short_demo, out, "--resume"), check=True, capture_output=True, timeout=600)
+    subprocess.run(imitate_cmd(short_demo, out, *extra, "--resume"), check=True, capture_output=True, timeout=600)
     assert not checkpoint.exists()
     a, b = read_demo(full / "result.hdf5"), read_demo(out / "result.hdf5")
     np.testing.assert_array_equal(a.states, b.states)

@@ -156,11 +156,12 @@ class SerialEvaluator:
         self.restore(snapshot)
         return self.step(action, sync=False)
 
-    def set_dynamics(self, mass: float, friction: float) -> None:
-        """Set the search env's box mass (kg) and box/table sliding friction."""
+    def set_dynamics(self, mass: float, box_friction: float, table_friction: float | None = None) -> None:
+        """Set the search env's box mass (kg) and the box's and table's sliding friction
+        (``table_friction`` default: the box's)."""
         from robosuite_push.search.identification import set_box_dynamics
 
-        set_box_dynamics(self.env, mass, friction)
+        set_box_dynamics(self.env, mass, box_friction, table_friction)
 
     def set_counts(self, evaluations: int, rejected: dict[str, int]) -> None:
         """Continue counting from a checkpoint's figures."""
@@ -230,9 +231,9 @@ class ParallelEvaluator:
     def predict(self, snapshot: Snapshot, action: np.ndarray) -> np.ndarray:
         return self.workers[0].predict(snapshot, action)
 
-    def set_dynamics(self, mass: float, friction: float) -> None:
+    def set_dynamics(self, mass: float, box_friction: float, table_friction: float | None = None) -> None:
         for w in self.workers:
-            w.set_dynamics(mass, friction)
+            w.set_dynamics(mass, box_friction, table_friction)
 
     def set_counts(self, evaluations: int, rejected: dict[str, int]) -> None:
         """Continue counting from a checkpoint's figures (kept on worker 0)."""
