@@ -52,9 +52,12 @@ def short_demo():
     return demo.env_info, demo.target_poses[:40]
 
 
-def test_same_seed_same_run_serial_or_parallel(short_demo):
+@pytest.mark.parametrize("identification", [None, IdentificationConfig(window=4, every=4, generations=2)],
+                         ids=["search", "search-and-identification"])
+def test_same_seed_same_run_serial_or_parallel(short_demo, identification):
     info, targets = short_demo
-    runs = [imitate(info, targets, PaperSearch(samples=8), ImitationConfig(seed=3, workers=w), progress=False)
+    config = ImitationConfig(seed=3, identification=identification)
+    runs = [imitate(info, targets, PaperSearch(samples=8), dataclasses.replace(config, workers=w), progress=False)
             for w in (1, 2, 1)]
     for other in runs[1:]:
         np.testing.assert_array_equal(runs[0].states, other.states)

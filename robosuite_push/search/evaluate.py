@@ -163,6 +163,10 @@ class SerialEvaluator:
 
         set_box_dynamics(self.env, mass, box_friction, table_friction)
 
+    def map(self, fn, items: list) -> list:
+        """``[fn(worker, item) for item in items]`` with this evaluator as the only worker."""
+        return [fn(self, item) for item in items]
+
     def set_counts(self, evaluations: int, rejected: dict[str, int]) -> None:
         """Continue counting from a checkpoint's figures."""
         self.evaluations, self.rejected = evaluations, dict(rejected)
@@ -221,6 +225,17 @@ class ParallelEvaluator:
         parts = [self.workers[0].evaluate(snapshot, [pushes[i] for i in chunks[0]], targets, velocities)]
         parts += [job.result() for job in jobs]
         return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
+
+    def map(self, fn, items: list) -> list:
+        """``[fn(worker, item) for item in items]``, the items split among the workers (each
+        worker's :class:`SerialEvaluator` and search env), results in order."""
+        chunks = [list(idx) for idx in np.array_split(np.arange(len(items)), len(self.workers))]
+        jobs = [self._pool.submit(lambda w, idx: [fn(w, items[i]) for i in idx], w, idx)
+                for w, idx in zip(self.workers[1:], chunks[1:]) if idx]
+        out = [fn(self.workers[0], items[i]) for i in chunks[0]]
+        for job in jobs:
+            out += job.result()
+        return out
 
     def restore(self, snapshot: Snapshot) -> None:
         self.workers[0].restore(snapshot)

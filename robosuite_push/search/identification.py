@@ -112,13 +112,20 @@ class OnlineIdentifier:
             self._fit()
             self.history.append((self._count, *map(float, self.values)))
 
-    def _prediction_error(self, log_factors: np.ndarray) -> float:
-        """Negative log posterior (up to a constant) of ``log_factors`` (3,) given the window."""
-        self.apply(log_factors)
-        error = 0.0
-        for snapshot, action, observed in self._steps:
-            error += float(np.sum((self.evaluator.predict(snapshot, action)[:2] - observed[:2]) ** 2))
-        return error / self.config.noise_m**2 + float(np.sum((np.asarray(log_factors) / self.config.prior) ** 2))
+    def _costs(self, candidates: list[np.ndarray]) -> list[float]:
+        """Negative log posterior (up to a constant) of each (3,) log-factor vector given the
+        window, the candidates split among the evaluator's workers."""
+        steps, config = list(self._steps), self.config
+
+        def cost(worker, log_factors: np.ndarray) -> float:
+            mass, box, table = self.nominal * np.exp(log_factors)
+            worker.set_dynamics(float(mass), float(box), float(table))
+            error = 0.0
+            for snapshot, action, observed in steps:
+                error += float(np.sum((worker.predict(snapshot, action)[:2] - observed[:2]) ** 2))
+            return error / config.noise_m**2 + float(np.sum((log_factors / config.prior) ** 2))
+
+        return self.evaluator.map(cost, [np.asarray(x, dtype=float) for x in candidates])
 
     def _fit(self) -> None:
         """A few generations more; the estimate is the best on the current window (costs on
@@ -130,10 +137,10 @@ class OnlineIdentifier:
                 "tolx": 1e-9, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9,
                 "seed": int(self._rng.integers(1, 2**31 - 1))})
         es = self._es
-        best, best_cost = self._log.copy(), self._prediction_error(self._log)
+        best, best_cost = self._log.copy(), self._costs([self._log])[0]
         for _ in range(self.config.generations):
             xs = es.ask()
-            costs = [self._prediction_error(np.asarray(x)) for x in xs]
+            costs = self._costs(xs)
             es.tell(xs, costs)
             i = int(np.argmin(costs))
             if costs[i] < best_cost:
