@@ -334,7 +334,7 @@ def batch_section(f: dict) -> str:
         return ("Not measured in this run (`--batch JOBS` adds it; it needs `pip install -e \".[ray]\"`). "
                 "How batches run: [docs/batch.md](docs/batch.md).")
     return f"""`scripts/batch_imitate.py --seed 0 … {f['batch_jobs'] - 1} --ray-workers N`: {f['batch_jobs']} jobs, each the
-default demo at the default settings of a job (`paper`, 30 candidates per step, one search env).
+default demo at the default settings of a job (`paper`, 100 candidates per step, one search env).
 "Batch" counts from handing out the first job to the last result (the workers' start-up
 included); "command" adds Ray's own start and stop. How batches run: [docs/batch.md](docs/batch.md).
 
