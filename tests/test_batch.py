@@ -149,30 +149,33 @@ def run_script(*args, cwd=None):
 
 
 def test_script_serial_failure_and_resume(tiny_demo, reference, tmp_path):
-    """--serial: a bad demo fails alone (exit 1, its error reported); a rerun redoes only it."""
-    bad = tmp_path / "bad.hdf5"
-    bad.write_text("not hdf5\n")
+    """--serial: a job that fails while running (a file where its folder should be) fails alone
+    (exit 1, its error reported); a rerun redoes only it. (A bad demo is an input error, found
+    before any job starts: tests/test_bad_inputs.py.)"""
     jobs = tmp_path / "jobs.json"
     jobs.write_text(json.dumps({"defaults": {"samples": SAMPLES},
-                                "jobs": [{"demo": str(tiny_demo), "seed": 0}, {"demo": "bad.hdf5"}]}))
+                                "jobs": [{"demo": str(tiny_demo), "seed": 0},
+                                         {"demo": str(tiny_demo), "seed": 1, "out": "blocked"}]}))
     out = tmp_path / "out"
+    out.mkdir()
+    (out / "blocked").write_text("in the way\n")
     proc = run_script("--jobs", jobs, "--out", out, "--serial", "--no-progress")
     assert proc.returncode == 1, proc.stderr
-    assert "failed: " in proc.stderr and "bad.hdf5: not an hdf5 file" in proc.stderr
+    assert "failed: " in proc.stderr and "blocked: not a folder" in proc.stderr
     assert "1 done, 0 already finished, 1 failed" in proc.stdout
-    assert is_finished(out / "tiny/paper_s0") and not is_finished(out / "bad/paper_s0")
+    assert is_finished(out / "tiny/paper_s0") and not is_finished(out / "blocked")
     assert_same_as_reference(out, "tiny/paper_s0", reference)
     summary = json.loads((out / "batch.json").read_text())
     assert [j["status"] for j in summary["jobs"]] == ["done", "failed"]
 
     proc = run_script("--jobs", jobs, "--out", out, "--serial", "--no-progress", "--list")
     assert proc.returncode == 0 and "finished" in proc.stdout and "1 to run" in proc.stdout
-    bad.write_bytes(tiny_demo.read_bytes())  # fixed: the rerun runs only this one
+    (out / "blocked").unlink()  # fixed: the rerun runs only this one
     proc = run_script("--jobs", jobs, "--out", out, "--serial", "--no-progress")
     assert proc.returncode == 0, proc.stderr
     assert "1 done, 1 already finished, 0 failed" in proc.stdout
     assert_same_as_reference(out, "tiny/paper_s0", reference)
-    assert is_finished(out / "bad/paper_s0")
+    assert is_finished(out / "blocked")
 
 
 def test_script_errors(tmp_path):
@@ -201,13 +204,13 @@ def cluster():
 
 def test_cluster_batch_equals_serial(cluster, tiny_demo, reference, tmp_path):
     """Four jobs and a failing one on two nodes: same states and actions as run serially."""
-    bad = tmp_path / "bad.hdf5"
-    bad.write_text("not hdf5\n")
-    jobs = tiny_jobs(tiny_demo) + [make_job(bad, JobSettings(samples=SAMPLES))]
+    jobs = tiny_jobs(tiny_demo) + [make_job(tiny_demo, JobSettings(samples=SAMPLES, seed=9), folder="blocked")]
     out = tmp_path / "out"
+    out.mkdir()
+    (out / "blocked").write_text("in the way\n")  # the job fails in its worker
     report = run_batch(jobs, out, address=cluster.address, progress=False)
     assert [o.status for o in report.outcomes] == ["done"] * 4 + ["failed"]
-    assert "not an hdf5 file" in report.failed[0].error
+    assert "not a folder" in report.failed[0].error
     assert report.workers == 2 and len(report.nodes) == 2  # one runner on each node
     for job in jobs[:4]:
         assert_same_as_reference(out, job.folder, reference)
