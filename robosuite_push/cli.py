@@ -41,6 +41,21 @@ def _interrupt(signum, frame) -> NoReturn:
     raise KeyboardInterrupt
 
 
+def was_interrupted(err: BaseException) -> bool:
+    """Whether ``err`` is, or was caused by, a :class:`KeyboardInterrupt` (Ctrl-C, SIGTERM).
+
+    A signal that lands while numba is inside one of its own Python helpers (it unpickles
+    constants on a compiled function's first calls) comes out as a ``SystemError`` whose cause
+    is the ``KeyboardInterrupt``."""
+    seen: set[int] = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
 def run(main: Callable[[], int | None]) -> NoReturn:
     """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2."""
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -52,7 +67,9 @@ def run(main: Callable[[], int | None]) -> NoReturn:
         prog = os.path.basename(sys.argv[0])
         print(f"{prog}: error: {err}", file=sys.stderr)
         sys.exit(EXIT_INPUT)
-    except KeyboardInterrupt:
+    except BaseException as err:
+        if not was_interrupted(err) or isinstance(err, SystemExit):
+            raise
         print(f"{os.path.basename(sys.argv[0])}: interrupted", file=sys.stderr)
         sys.exit(130)
     sys.exit(status or 0)

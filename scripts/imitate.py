@@ -21,7 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, default_workers, positive_int, run  # noqa: E402
+from robosuite_push.cli import ArgumentParser, default_workers, positive_int, run, was_interrupted  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 METHODS = ("paper", "cem", "cma", "baseline")
@@ -70,7 +70,9 @@ def main() -> int:
     try:
         metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
                                 resume=args.resume, video=args.video, source_video=args.source_video)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as err:
+        if not was_interrupted(err):
+            raise
         print(f"imitate.py: interrupted; progress kept in {out / CHECKPOINT}, run again with --resume to continue",
               file=sys.stderr)
         return 130

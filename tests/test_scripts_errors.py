@@ -132,3 +132,18 @@ def test_bad_options(tmp_path, args, needle):
     out = tmp_path / "run"
     assert_clean_error(run_script("imitate.py", "--out", out, *args), needle)
     assert not out.exists()
+
+
+def test_an_interrupt_wrapped_by_numba_still_counts_as_one():
+    """numba turns a KeyboardInterrupt raised inside its Python helpers into a SystemError."""
+    from robosuite_push.cli import was_interrupted
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as inner:
+            raise SystemError("returned a result with an exception set") from inner
+    except SystemError as err:
+        assert was_interrupted(err)
+    assert not was_interrupted(SystemError("other"))
+    assert not was_interrupted(ValueError())
