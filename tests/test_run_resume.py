@@ -66,16 +66,27 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra):
     np.testing.assert_array_equal(a.datasets["push/f"], b.datasets["push/f"])
 
 
-def test_resume_refuses_another_configuration(tmp_path, short_demo):
+def test_resume_refuses_another_configuration(tmp_path):
+    """Interrupted early in a long run (the default demo, 30 candidates per step), then resumed
+    with another gap: refused."""
+    from robosuite_push.imitation import load_checkpoint
+
     out = tmp_path / "run"
-    proc = subprocess.Popen(imitate_cmd(short_demo, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(imitate_cmd(DEFAULT_DEMO, out, "--samples", "30"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
     checkpoint = out / "checkpoint.pkl"
-    while proc.poll() is None and not checkpoint.exists():
+    deadline = time.time() + 300
+    while proc.poll() is None and time.time() < deadline:
+        try:
+            if checkpoint.exists() and load_checkpoint(checkpoint).step >= 3:
+                break
+        except Exception:
+            pass
         time.sleep(0.05)
+    assert proc.poll() is None, "the run finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=120)
-    if not checkpoint.exists():
-        pytest.skip("the run ended before it could be interrupted")
-    other = subprocess.run(imitate_cmd(short_demo, out, "--resume", "--gap", "strong"), capture_output=True,
-                           text=True, timeout=600)
+    assert proc.returncode == 130 and checkpoint.exists()
+    other = subprocess.run(imitate_cmd(DEFAULT_DEMO, out, "--samples", "30", "--resume", "--gap", "strong"),
+                           capture_output=True, text=True, timeout=600)
     assert other.returncode == 2 and "checkpoint of another" in other.stderr
