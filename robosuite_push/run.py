@@ -68,6 +68,9 @@ class JobSettings:
             raise InputError(f"--samples: must be at least 1, got {self.samples}")
         if self.horizon < 1 or self.workers < 1:
             raise InputError("--horizon and --workers must be at least 1")
+        for option, value in (("--w-v", self.w_v), ("--force-cost", self.force_cost)):
+            if not value >= 0.0:  # also NaN
+                raise InputError(f"{option}: must be a number ≥ 0, got {value}")
         GapConfig.named(self.gap)
 
     def imitation_config(self) -> ImitationConfig:

@@ -232,6 +232,8 @@ CASES = [
     # --- imitate.py: options and the output folder
     case(IMITATE, "samples-0", "--samples 0 " + IM, "--samples"),
     case(IMITATE, "samples-text", "--samples many " + IM, "--samples", "integer"),
+    case(IMITATE, "w-v-negative", "--w-v -1 " + IM, "--w-v", "≥ 0"),
+    case(IMITATE, "force-cost-nan", "--force-cost nan " + IM, "--force-cost", "≥ 0"),
     case(IMITATE, "workers-0", "--workers 0 " + IM, "--workers"),
     case(IMITATE, "method-unknown", "--method magic " + IM, "--method", "magic"),
     case(IMITATE, "gap-unknown", "--gap huge " + IM, "--gap", "huge"),

@@ -215,27 +215,25 @@ class ParallelEvaluator:
                 out[k] = out.get(k, 0) + v
         return out
 
+    def _split(self, fn, items: list) -> list:
+        """``fn(worker, chunk)`` for consecutive chunks of ``items``, one per worker (empty
+        chunks skipped), results in order. The calling thread takes the first chunk itself:
+        one thread wake-up fewer per batch."""
+        chunks = [[items[i] for i in idx] for idx in np.array_split(np.arange(len(items)), len(self.workers))]
+        jobs = [self._pool.submit(fn, w, chunk) for w, chunk in zip(self.workers[1:], chunks[1:]) if chunk]
+        return [fn(self.workers[0], chunks[0])] + [job.result() for job in jobs]
+
     def evaluate(self, snapshot: Snapshot, pushes: list[Push], targets: np.ndarray,
                  velocities: np.ndarray | None = None):
         """As :meth:`SerialEvaluator.evaluate`, the batch split among the workers."""
-        chunks = [list(idx) for idx in np.array_split(np.arange(len(pushes)), len(self.workers))]
-        # The calling thread evaluates the first chunk itself: one thread wake-up fewer per batch.
-        jobs = [self._pool.submit(w.evaluate, snapshot, [pushes[i] for i in idx], targets, velocities)
-                for w, idx in zip(self.workers[1:], chunks[1:]) if idx]
-        parts = [self.workers[0].evaluate(snapshot, [pushes[i] for i in chunks[0]], targets, velocities)]
-        parts += [job.result() for job in jobs]
+        parts = self._split(lambda w, chunk: w.evaluate(snapshot, chunk, targets, velocities), pushes)
         return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
 
     def map(self, fn, items: list) -> list:
         """``[fn(worker, item) for item in items]``, the items split among the workers (each
         worker's :class:`SerialEvaluator` and search env), results in order."""
-        chunks = [list(idx) for idx in np.array_split(np.arange(len(items)), len(self.workers))]
-        jobs = [self._pool.submit(lambda w, idx: [fn(w, items[i]) for i in idx], w, idx)
-                for w, idx in zip(self.workers[1:], chunks[1:]) if idx]
-        out = [fn(self.workers[0], items[i]) for i in chunks[0]]
-        for job in jobs:
-            out += job.result()
-        return out
+        return [out for part in self._split(lambda w, chunk: [fn(w, item) for item in chunk], items)
+                for out in part]
 
     def restore(self, snapshot: Snapshot) -> None:
         self.workers[0].restore(snapshot)

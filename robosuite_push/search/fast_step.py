@@ -765,11 +765,15 @@ class FastStepper:
     def _set_goal(self, action: np.ndarray, h: int) -> None:
         """robosuite's ``set_goal`` for absolute world-frame input, into goal slot ``h``."""
         self._goal_pos[h] = action[0:3]
-        rotvec = action[3:6]
-        key = rotvec.tobytes()
-        if self._rotvec_cache[0] != key:  # the search holds the rod's orientation: cache it
+        self._goal_ori[h] = self._orientation(action[3:6])
+
+    def _orientation(self, rotvec: np.ndarray) -> np.ndarray:
+        """(3, 3) ``Rotation.from_rotvec(rotvec)``; the search holds the rod's orientation, so
+        the last one is cached."""
+        key = np.asarray(rotvec, dtype=float).tobytes()
+        if self._rotvec_cache[0] != key:
             self._rotvec_cache = (key, Rotation.from_rotvec(rotvec).as_matrix())
-        self._goal_ori[h] = self._rotvec_cache[1]
+        return self._rotvec_cache[1]
 
     def step(self, action: Sequence[float], sync: bool = False) -> np.ndarray:
         """One control step: the physics of robosuite's ``env.step(action)``.
@@ -864,11 +868,11 @@ class FastStepper:
         n = len(pushes.forces)
         costs, goals, outcomes, codes = np.empty(n), np.empty((n, 3)), np.empty((n, 7)), np.zeros(n, dtype=np.int64)
         qpos, qvel, bias, sxpos, sxmat, qM, ctrl = self._views
-        self._set_goal(np.concatenate([np.zeros(3), pushes.rotvec]), 0)  # the orientation goal, cached
         simulated = _push_batch(
             _MJ_FUNCS, self.model._address, self.data._address, snapshot.physics, int(PHYSICS_STATE),
             self.n_substeps, qpos, qvel, bias, sxpos, sxmat, qM, ctrl, self.site_id, self.dofs, self.qpos_adr,
-            self.actuators, self.ctrl_low, self.ctrl_high, self._goal_ori[0], self.kp, self.kd, self.initial_joint,
+            self.actuators, self.ctrl_low, self.ctrl_high, self._orientation(pushes.rotvec), self.kp, self.kd,
+            self.initial_joint,
             self.uncouple, self.pivot_fallback, self._ws, self._jacp, self._jacr, self._mfull, self._tau,
             self.box_qpos_adr, self.box_qvel_adr, self._warnings, press, velocity, pushes.contacts, pushes.normals,
             pushes.directions, pushes.forces, pushes.rod_radius, pushes.site_z,
