@@ -1,6 +1,7 @@
 #!/usr/bin/env python
-"""Write the curved test demos: demos/s_curve.hdf5 (an S, the box turning ±27°, ~108° in all)
-and demos/arc90.hdf5 (a quarter circle, the box turning 90°), generated from PushBox.
+"""Write the curved test demos: demos/s_curve.hdf5 (an S, the box turning ±27°, ~108° in all),
+demos/arc90.hdf5 (a quarter circle, the box turning 90°) and demos/l_turn.hdf5 (an L the box
+does not turn on, which needs a second face), generated from PushBox.
 
     python scripts/make_curve_demos.py [--out-dir demos] [--force]
 """
@@ -17,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, run  # noqa: E402
 
-NAMES = ("s_curve", "arc90")
+NAMES = ("s_curve", "arc90", "l_turn")
 
 
 def main() -> int:
@@ -29,7 +30,7 @@ def main() -> int:
     from robosuite_push.config import SceneConfig
     from robosuite_push.demo.io import write_demo
     from robosuite_push.demo.make import demo_from_targets
-    from robosuite_push.demo.paths import arc, s_curve
+    from robosuite_push.demo.paths import arc, l_turn, s_curve
     from robosuite_push.errors import InputError
 
     folder = Path(args.out_dir)
@@ -44,6 +45,7 @@ def main() -> int:
         for name, (times, poses), params in (
             ("s_curve", s_curve(scene), {"path": "s_curve", "length_m": 0.5, "amplitude_m": 0.04}),
             ("arc90", arc(scene), {"path": "arc", "radius_m": 0.25, "turn_deg": 90.0}),
+            ("l_turn", l_turn(scene), {"path": "l_turn", "first_m": 0.15, "second_m": 0.15, "pause_s": 1.0}),
         )
     }
     for name, demo in demos.items():

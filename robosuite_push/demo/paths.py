@@ -53,6 +53,24 @@ def arc(scene: SceneConfig, start=(-0.25, -0.2), radius: float = 0.25, turn_deg:
     return _along(path, n, rate_hz, scene)
 
 
+def l_turn(scene: SceneConfig, start=(-0.15, -0.25), first: float = 0.15, second: float = 0.15,
+           leg_duration: float = 3.0, pause: float = 1.0, rate_hz: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """An L the box does not turn on: ``first`` metres along +y, a rest of ``pause`` seconds,
+    then ``second`` metres along +x, each leg at minimum jerk; the box's x axis stays along +y.
+
+    A pusher behind one face cannot do it: the second leg is sideways for that face, so the
+    pusher has to re-contact another one (``--switch-faces``).
+    """
+    n_leg, n_pause = int(round(leg_duration * rate_hz)), int(round(pause * rate_hz))
+    s = minimum_jerk(n_leg + 1)
+    start = np.asarray(start, dtype=float)
+    corner = start + [0.0, first]
+    xy = np.concatenate([start + np.outer(s, [0.0, first]), np.repeat(corner[None], n_pause, axis=0),
+                         corner + np.outer(s[1:], [second, 0.0])])
+    yaw = np.full(len(xy), np.pi / 2)
+    return np.arange(len(xy)) / rate_hz, _poses(xy, yaw, scene.box_rest_z())
+
+
 def _along(path: np.ndarray, n: int, rate_hz: float, scene: SceneConfig) -> tuple[np.ndarray, np.ndarray]:
     """Sample a densely given path at minimum-jerk progress by arc length."""
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
