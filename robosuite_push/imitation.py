@@ -12,7 +12,10 @@ For each control step ``i`` of the target trajectory (report, eq. 2–3):
 
 Before the first push the rod approaches the box (up, across, down behind the pushed face)
 in both envs' shared state; those steps are recorded too, so the result replays from its
-first state.
+first state. With face switching on, a step whose wanted motion has left the pushed face's
+cone first re-contacts another face (back off, around the box, down behind it: the box is not
+touched, and the demo's clock waits for it); ``push/action_index`` then says which action
+each push is.
 """
 
 from __future__ import annotations
@@ -30,7 +33,9 @@ import numpy as np
 from tqdm import tqdm
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
+from robosuite_push.control.faces import FaceSwitching, choose_face
+from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action,
+                                       recontact_waypoints)
 from robosuite_push.env.cloning import Snapshot, StateCloningWrapper
 from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
@@ -63,6 +68,8 @@ class ImitationConfig:
             velocity and ``v*`` the targets' (central differences): a one-step search that sees
             only positions catches up too hard and overshoots — a pushed box cannot be braked.
         identification: fit the search env's box mass and friction online; ``None``: off.
+        face_switching: re-contact another face when the path leaves the pushed one's reach
+            (see :mod:`robosuite_push.control.faces`); ``None``: push one face all along.
         fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
         workers: search envs evaluating candidates in parallel (same results as 1).
     """
@@ -75,6 +82,7 @@ class ImitationConfig:
     steer_gain: float = 0.0
     w_v: float = 0.0
     identification: IdentificationConfig | None = None
+    face_switching: FaceSwitching | None = None
     fast: bool = True
     workers: int = 1
 
@@ -87,6 +95,9 @@ class ImitationResult:
         states: (K, 1+nq+nv) execution env states before each action (approach and pushes).
         actions: (K, 6) executed OSC actions.
         approach_steps: how many of the first actions are the approach.
+        action_index: (T−1,) index in ``actions`` of each push (``approach_steps + i`` unless
+            the pusher re-contacted another face before some push).
+        push_axes: (T−1,) the face each push was on (signed box axis, ``+1`` = +x … ``-2`` = −y).
         achieved: (T, 7) execution env box pose at each target time (row 0: the start).
         targets: (T, 7) the target poses.
         forces: (T−1,) executed push force f, newtons.
@@ -102,6 +113,8 @@ class ImitationResult:
     states: np.ndarray
     actions: np.ndarray
     approach_steps: int
+    action_index: np.ndarray
+    push_axes: np.ndarray
     achieved: np.ndarray
     targets: np.ndarray
     forces: np.ndarray
@@ -139,7 +152,7 @@ class _Progress:
     """The part of a run a checkpoint keeps: enough to continue it exactly.
 
     ``step`` is the next push to choose and ``snapshot`` the execution env's state before it;
-    the arrays hold the pushes done so far (one row per push).
+    ``push_axis`` the face pushed last; the arrays hold the pushes done so far (one row per push).
     """
 
     fingerprint: str
@@ -151,6 +164,7 @@ class _Progress:
     states: list[np.ndarray]
     actions: list[np.ndarray]
     approach_steps: int
+    push_axis: int
     arrays: dict[str, np.ndarray]
     evaluations: int
     rejected: dict[str, int]
@@ -209,9 +223,7 @@ def imitate(
     target_poses = np.asarray(target_poses, dtype=float)
     scene = SceneConfig.from_dict(env_info["scene"])
     geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
-    push_axis = config.push_axis or dominant_push_axis(target_poses)
-    face_axis = abs(push_axis) - 1
-    face_half_width = 0.5 * float(scene.box_size[1 - face_axis])
+    start_axis = config.push_axis or dominant_push_axis(target_poses)
     table_half, table_xy = 0.5 * np.asarray(scene.table_full_size[:2]), np.asarray(scene.table_offset[:2])
     fingerprint = _fingerprint(env_info, target_poses, method, config)
     checkpoint = Path(checkpoint) if checkpoint is not None else None
@@ -237,14 +249,21 @@ def imitate(
             identifier.load_state(run.identifier_state)
         evaluator.set_counts(run.evaluations, run.rejected)
     else:
-        run = _start(execution, exe, method, evaluator, target_poses, push_axis, scene, geometry, config, fingerprint)
-    a = run.arrays
+        run = _start(execution, exe, method, evaluator, target_poses, start_axis, scene, geometry, config, fingerprint)
+    a, push_axis = run.arrays, run.push_axis
 
     for i in tqdm(range(run.step, steps), desc=f"imitate ({method.name})", disable=not progress, unit="step",
                   initial=run.step, total=steps):
+        box_pose, switched = exe.box_pose, False
+        if config.face_switching is not None:
+            ahead = target_poses[min(i + config.face_switching.lookahead, steps), :2]
+            face = choose_face(box_pose, ahead, push_axis, config.face_switching)
+            if face != push_axis:
+                _recontact(execution, exe, run, box_pose, push_axis, face, target_poses[i], scene, geometry)
+                push_axis, box_pose, switched = face, exe.box_pose, True
         exe.set_target(target_poses[i + 1])
-        snapshot = run.snapshot if i == run.step else execution.snapshot()
-        box_pose = exe.box_pose
+        snapshot = run.snapshot if i == run.step and not switched else execution.snapshot()
+        face_half_width = 0.5 * float(scene.box_size[2 - abs(push_axis)])
         centre, normal, tangent = face_frame(box_pose, push_axis, scene.box_size)
         ctx = StepContext(step=i, box_pose=box_pose, target_now=target_poses[i], target_next=target_poses[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - target_poses[i, :3])),
@@ -273,6 +292,7 @@ def imitate(
             identifier.apply(np.zeros(3))
             a["nominal_predicted"][i] = evaluator.predict(snapshot, best_action)
             identifier.apply()
+        a["action_index"][i], a["push_axes"][i] = len(run.actions), push_axis
         run.states.append(exe.sim.get_state().flatten())
         run.actions.append(best_action)
         execution.step(best_action)
@@ -287,7 +307,7 @@ def imitate(
         a["contacts"][i], a["normals"][i] = best_push.contact, best_push.normal
         a["directions"][i] = best_push.normal if best_push.direction is None else best_push.direction
         if checkpoint is not None:
-            run.step, run.snapshot = i + 1, execution.snapshot()
+            run.step, run.snapshot, run.push_axis = i + 1, execution.snapshot(), push_axis
             run.method_state = _method_state(method)
             run.identifier_state = identifier.state() if identifier is not None else None
             run.evaluations, run.rejected = evaluator.evaluations, evaluator.rejected
@@ -301,6 +321,7 @@ def imitate(
     metrics.update(
         steps=steps,
         approach_steps=run.approach_steps,
+        face_switches=int(np.count_nonzero(np.diff(np.concatenate([[start_axis], a["push_axes"]])))),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
         wall_time_s=run.elapsed + time.perf_counter() - start,
@@ -311,6 +332,7 @@ def imitate(
                                                             a["nominal_predicted"], achieved[1:])
     return ImitationResult(
         states=np.array(run.states), actions=np.array(run.actions), approach_steps=run.approach_steps,
+        action_index=a["action_index"], push_axes=a["push_axes"],
         achieved=achieved, targets=target_poses, forces=a["forces"], contacts=a["contacts"], normals=a["normals"],
         directions=a["directions"], costs=a["costs"], predicted=a["predicted"], execution_dynamics=dynamics,
         metrics=metrics,
@@ -342,10 +364,36 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
         "achieved": achieved, "forces": np.empty(steps), "costs": np.full(steps, np.nan),
         "contacts": np.empty((steps, 3)), "normals": np.empty((steps, 3)), "directions": np.empty((steps, 3)),
         "predicted": np.full((steps, 7), np.nan), "nominal_predicted": np.full((steps, 7), np.nan),
+        "action_index": np.zeros(steps, dtype=np.int64), "push_axes": np.zeros(steps, dtype=np.int64),
     }
     return _Progress(fingerprint=fingerprint, step=0, snapshot=snapshot, rng=np.random.default_rng(config.seed),
                      method_state=_method_state(method), identifier_state=None, states=states, actions=actions,
-                     approach_steps=len(actions), arrays=arrays, evaluations=0, rejected={}, elapsed=0.0)
+                     approach_steps=len(actions), push_axis=push_axis, arrays=arrays, evaluations=0, rejected={}, elapsed=0.0)
+
+
+#: A re-contact holds its last goal until the rod is this close to it (m), for at most so many steps.
+_SETTLE_TOL, _SETTLE_MAX = 1e-3, 40
+
+
+def _recontact(execution, exe, run: _Progress, box_pose: np.ndarray, old_axis: int, new_axis: int,
+               target: np.ndarray, scene: SceneConfig, geometry: PushGeometry) -> None:
+    """Take the rod from face ``old_axis`` to behind face ``new_axis`` in the execution env,
+    recording the steps (the ghost stays at ``target``, the box is not touched)."""
+    _, old_normal, _ = face_frame(box_pose, old_axis, scene.box_size)
+    centre, normal, _ = face_frame(box_pose, new_axis, scene.box_size)
+    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
+    pre_contact[2] = geometry.site_z
+    site = exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]]
+    exe.set_target(target)
+    goals = list(recontact_waypoints(np.array(site), old_normal, pre_contact, geometry, CONTROL_FREQ))
+    # Some faces are reached in a slower arm pose: hold until the rod is there (or give up).
+    goals += [pre_contact] * _SETTLE_MAX
+    for k, goal in enumerate(goals):
+        if k >= len(goals) - _SETTLE_MAX and np.linalg.norm(site - pre_contact) < _SETTLE_TOL:
+            break
+        run.states.append(exe.sim.get_state().flatten())
+        run.actions.append(hold_action(goal))
+        execution.step(run.actions[-1])
 
 
 def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:

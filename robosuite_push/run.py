@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from robosuite_push.config import GapConfig
+from robosuite_push.control.faces import FaceSwitching
 from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.errors import InputError
 from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
@@ -44,6 +45,7 @@ class JobSettings:
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
         force_cost: metres per newton of push force added to the search's cost (0: none).
         identify: fit the box's mass and friction online.
+        switch_faces: re-contact another face when the path leaves the pushed one's reach.
         workers: parallel search envs (results do not depend on it).
         baseline: also run the baseline for comparison.
     """
@@ -58,6 +60,7 @@ class JobSettings:
     w_v: float = 0.05
     force_cost: float = 1e-5
     identify: bool = False
+    switch_faces: bool = False
     workers: int = 1
     baseline: bool = False
 
@@ -76,7 +79,8 @@ class JobSettings:
     def imitation_config(self) -> ImitationConfig:
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
-                               identification=IdentificationConfig() if self.identify else None)
+                               identification=IdentificationConfig() if self.identify else None,
+                               face_switching=FaceSwitching() if self.switch_faces else None)
 
 
 def check_output(out: Path, force: bool) -> None:

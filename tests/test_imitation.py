@@ -8,12 +8,15 @@ import numpy as np
 import pytest
 
 from robosuite_push.demo.io import read_demo
-from robosuite_push.demo.playback import replay_actions
+from robosuite_push.demo.playback import replay_actions, target_at_action
+from robosuite_push.env.factory import make_env
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.run import JobSettings, run_job
 from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import CEMSearch, CMASearch, PaperSearch
-from tests.conftest import DEFAULT_DEMO
+from tests.conftest import DEFAULT_DEMO, ROOT
+
+L_TURN = ROOT / "demos" / "l_turn.hdf5"
 
 
 @pytest.fixture(scope="module")
@@ -100,3 +103,43 @@ def test_gap_none_is_deterministic_and_differs_from_default(short_demo):
     none = imitate(info, targets[:10], PaperSearch(samples=4), dataclasses.replace(ImitationConfig(), gap=None),
                    progress=False)
     assert none.execution_dynamics["drawn"] == none.execution_dynamics["nominal"]
+
+
+@pytest.fixture(scope="module")
+def l_turn_runs(tmp_path_factory):
+    """The L-turn demo (a sideways second leg) with and without face switching, as run_job runs it."""
+    out = tmp_path_factory.mktemp("l_turn")
+    settings = JobSettings(method="cma", samples=20, steer_gain=5.0, workers=2)
+    runs = {}
+    for switch in (True, False):
+        folder = out / ("switch" if switch else "one_face")
+        metrics, _ = run_job(L_TURN, dataclasses.replace(settings, switch_faces=switch), folder)
+        runs[switch] = metrics, read_demo(folder / "result.hdf5")
+    return runs
+
+
+def test_switching_faces_follows_a_sideways_path(l_turn_runs):
+    (switched, result), (one_face, _) = l_turn_runs[True], l_turn_runs[False]
+    assert switched["face_switches"] >= 1 and one_face["face_switches"] == 0
+    assert switched["mean_position_error_cm"] < 0.6
+    assert switched["mean_position_error_cm"] < 0.3 * one_face["mean_position_error_cm"]
+    axes = result.datasets["push/face_axis"]
+    assert axes[0] == 1 and -2 in axes  # behind the box for the first leg, beside it for the second
+
+
+def test_recontact_leaves_the_box_and_the_clock_alone(l_turn_runs):
+    """Between two pushes on different faces, the recorded steps do not move the box, and the
+    result replays exactly with the ghost waiting at its target."""
+    _, result = l_turn_runs[True]
+    index, axes = result.datasets["push/action_index"], result.datasets["push/face_axis"]
+    assert index[0] == result.attrs["approach_steps"]
+    gaps = np.diff(index)
+    assert set(np.nonzero(gaps > 1)[0] + 1) == set(np.nonzero(np.diff(axes))[0] + 1)
+    env = make_env(result.env_info)
+    box_q = env.sim.model.jnt_qposadr[env.sim.model.joint_name2id(env.box.joints[0])]
+    for i in np.nonzero(gaps > 1)[0] + 1:
+        # from one step after push i - 1 (the box stops sliding) to the state before push i
+        box_xyz = result.states[index[i - 1] + 2 : index[i] + 1, 1 + box_q : 1 + box_q + 3]
+        assert np.abs(box_xyz - box_xyz[0]).max() < 5e-4
+        np.testing.assert_array_equal(target_at_action(result, index[i] - 1), result.target_poses[i])
+    assert replay_actions(result).max() <= 1e-6

@@ -29,10 +29,15 @@ def imitate_cmd(demo, out, *extra):
             "--samples", "6", "--seed", "4", "--no-progress", *extra]
 
 
-@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGTERM, ("--identify",))],
-                         ids=["sigint", "sigterm-identify"])
-def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra):
-    """With --identify the checkpoint also carries the identifier's window and its optimizer."""
+@pytest.mark.parametrize("sig, extra, demo, at", [
+    (signal.SIGINT, (), None, 15),
+    (signal.SIGTERM, ("--identify",), None, 15),
+    (signal.SIGINT, ("--switch-faces",), ROOT / "demos" / "l_turn.hdf5", 95),
+], ids=["sigint", "sigterm-identify", "sigint-switch-faces"])
+def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra, demo, at):
+    """With --identify the checkpoint also carries the identifier's window and its optimizer;
+    on the L-turn, interrupted after the pusher changed face, it carries the face."""
+    short_demo = demo or short_demo
     full = tmp_path / "full"
     subprocess.run(imitate_cmd(short_demo, full, *extra), check=True, capture_output=True, timeout=600)
 
@@ -46,7 +51,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra):
             from robosuite_push.imitation import load_checkpoint
 
             try:
-                if load_checkpoint(checkpoint).step >= 15:
+                if load_checkpoint(checkpoint).step >= at:
                     break
             except Exception:
                 pass
@@ -64,6 +69,9 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra):
     np.testing.assert_array_equal(a.states, b.states)
     np.testing.assert_array_equal(a.actions, b.actions)
     np.testing.assert_array_equal(a.datasets["push/f"], b.datasets["push/f"])
+    np.testing.assert_array_equal(a.datasets["push/action_index"], b.datasets["push/action_index"])
+    if demo is not None:
+        assert len(set(b.datasets["push/face_axis"][:at].tolist())) > 1  # the switch came before the interrupt
 
 
 def test_resume_refuses_another_configuration(tmp_path):

@@ -39,6 +39,7 @@ class PushGeometry:
         standoff: gap between the rod and the face at the end of the approach, metres.
         safe_height: clearance above the box's top for moving around it, metres.
         approach_speed: end-effector speed of the approach, m/s.
+        backoff: how far the rod moves straight back from a face before leaving it, metres.
     """
 
     box_size: tuple[float, float, float]
@@ -47,6 +48,7 @@ class PushGeometry:
     standoff: float = 0.004
     safe_height: float = 0.06
     approach_speed: float = 0.2
+    backoff: float = 0.03
 
     @property
     def site_z(self) -> float:
@@ -179,3 +181,24 @@ def approach_waypoints(
         points.extend(a + (b - a) * (k / n) for k in range(1, n + 1))
     points.extend([np.asarray(pre_contact, dtype=float)] * settle_steps)
     return np.array(points[1:])
+
+
+def recontact_waypoints(
+    eef_pos: np.ndarray, normal: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry, control_freq: float
+) -> np.ndarray:
+    """End-effector goals (K, 3) that take the rod off the face it pushes and to another one:
+    straight back from the face by ``geometry.backoff`` (so it does not rub the box on the way
+    up), then as :func:`approach_waypoints`.
+
+    Args:
+        eef_pos: (3,) current end-effector position, metres.
+        normal: (3,) inward normal of the face being left (horizontal, unit).
+        pre_contact: (3,) end-effector position behind the new face, at pushing height.
+        geometry: gives the back-off, safe height and speed.
+        control_freq: control steps per second; one goal per step.
+    """
+    eef_pos = np.asarray(eef_pos, dtype=float)
+    away = eef_pos - geometry.backoff * np.asarray(normal, dtype=float)
+    n = max(1, int(np.ceil(geometry.backoff / (geometry.approach_speed / control_freq))))
+    back = eef_pos + (away - eef_pos) * (np.arange(1, n + 1)[:, None] / n)
+    return np.concatenate([back, approach_waypoints(away, pre_contact, geometry, control_freq)])

@@ -26,11 +26,19 @@ def playback_env(demo: Demo, **runtime):
     return env
 
 
+def push_action_index(demo: Demo) -> np.ndarray:
+    """(T−1,) index in ``demo.actions`` of each push: the result's ``push/action_index``, or
+    (demos without re-contacts, and target demos) the pushes right after the approach."""
+    if "push/action_index" in demo.datasets:
+        return np.asarray(demo.datasets["push/action_index"], dtype=np.int64)
+    return int(demo.attrs.get("approach_steps", 0)) + np.arange(len(demo.target_poses) - 1)
+
+
 def target_at_action(demo: Demo, k: int) -> np.ndarray:
-    """(7,) the ghost's target pose while action ``k`` runs (the start during the approach)."""
-    approach = int(demo.attrs.get("approach_steps", 0))
-    i = min(max(0, k - approach + 1), len(demo.target_poses) - 1)
-    return demo.target_poses[i]
+    """(7,) the ghost's target pose while action ``k`` runs: the one its push aims at (the start
+    during the approach, the target it waits at during a re-contact)."""
+    i = int(np.searchsorted(push_action_index(demo), k, side="right"))
+    return demo.target_poses[min(i, len(demo.target_poses) - 1)]
 
 
 def replay_actions(demo: Demo, env=None, on_step: Callable[[int], None] | None = None) -> np.ndarray:

@@ -29,8 +29,8 @@ def versions() -> dict[str, str]:
 def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, Any], model_file: str) -> Demo:
     """The executed run as a robosuite-style demo (see :mod:`robosuite_push.demo.io`).
 
-    ``states``/``actions`` cover the approach and the pushes; the per-push datasets have one
-    row per push, which starts at action ``approach_steps``.
+    ``states``/``actions`` cover the approach, the pushes and any re-contacts; the per-push
+    datasets have one row per push, push ``i`` being action ``push/action_index[i]``.
     """
     return Demo(
         env_info=demo.env_info,
@@ -53,6 +53,8 @@ def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, An
             "push/contact": result.contacts,
             "push/normal": result.normals,
             "push/direction": result.directions,
+            "push/action_index": result.action_index,
+            "push/face_axis": result.push_axes,
             "predicted/poses": result.predicted,
             "push/cost": result.costs,
             "achieved/poses": result.achieved,

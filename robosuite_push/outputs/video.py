@@ -471,13 +471,16 @@ def run_frames(demo: Demo) -> list[tuple[int, int]]:
 
     Frame ``j`` shows ``states[j]``, and an imitation result has one frame more, ``state ==
     len(states)``: the state after the last action. The ghost is at ``target_poses[i]``, the
-    target at the same time, ``i = j − approach_steps`` clipped to the trajectory (the start
-    during the approach). A target demo has one frame per state, the ghost on the box.
+    target at the same time: ``i`` pushes were done before state ``j`` (the start during the
+    approach; during a re-contact, the target the box waits at). A target demo has one frame
+    per state, the ghost on the box.
     """
-    approach = int(demo.attrs.get("approach_steps", 0))
+    from robosuite_push.demo.playback import push_action_index
+
     last = len(demo.target_poses) - 1
     count = len(demo.states) + (1 if demo.attrs.get("kind") == "imitation" and len(demo.actions) else 0)
-    return [(j, min(max(j - approach, 0), last)) for j in range(count)]
+    done = np.searchsorted(push_action_index(demo), np.arange(count), side="left")
+    return [(j, min(int(i), last)) for j, i in enumerate(done)]
 
 
 def render_run_video(
@@ -522,7 +525,7 @@ def render_run_video(
 
     from tqdm import tqdm
 
-    from robosuite_push.demo.playback import playback_env, replay_actions
+    from robosuite_push.demo.playback import playback_env, push_action_index, replay_actions
     from robosuite_push.env.factory import CONTROL_FREQ
 
     start = time.perf_counter()
@@ -546,6 +549,7 @@ def render_run_video(
             replay_actions(demo, env)
             states = np.concatenate([states, env.sim.get_state().flatten()[None]])
         approach = int(demo.attrs.get("approach_steps", 0))
+        pushes = set(push_action_index(demo).tolist())
         with writer:
             for state, target in tqdm(frames, desc="render", unit="frame", disable=not progress):
                 env.sim.set_state_from_flattened(states[state])
@@ -553,10 +557,13 @@ def render_run_video(
                 env.sim.forward()
                 image = renderer.render()
                 t = float(demo.target_times[target] - demo.target_times[0])
-                in_approach = demo.attrs.get("kind") == "imitation" and state < approach
+                imitation = demo.attrs.get("kind") == "imitation"
+                in_approach = imitation and state < approach
+                in_recontact = imitation and approach <= state < len(demo.actions) and state not in pushes
                 if captions:
                     error_cm = 100 * np.linalg.norm(env.box_pose[:3] - demo.target_poses[target, :3])
-                    label = "approach" if in_approach else f"t = {t:5.2f} s   error {error_cm:4.1f} cm"
+                    label = ("approach" if in_approach else "re-contact" if in_recontact
+                             else f"t = {t:5.2f} s   error {error_cm:4.1f} cm")
                     image = _caption(image, f"sim  {label}")
                 if video is not None:
                     source, index = video.frame_at(0.0 if in_approach else t)

@@ -1,0 +1,77 @@
+"""Which face of the box to push, and when to change it.
+
+A rod on one face can move the box only within a cone about that face's inward normal (the
+push direction's ±``max_angle`` and an off-centre contact that turns the box). When the path
+asks for a motion outside it — the box to go sideways, or back after an overshoot — the pusher
+has to back off, move around the box without touching it and re-contact another face
+(:func:`robosuite_push.control.ik.recontact_waypoints` gives the motion).
+
+Faces are named by the signed box axis a push on them drives the box along, as in
+:func:`robosuite_push.control.ik.face_frame`: ``+1`` = +x … ``-2`` = −y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+#: The four pushable faces of a box standing on the table.
+PUSH_AXES = (1, -1, 2, -2)
+
+
+@dataclass(frozen=True)
+class FaceSwitching:
+    """When the pusher changes face.
+
+    Attributes:
+        lookahead: control steps ahead the path is looked at: the wanted motion is from the
+            box to the target that many steps on.
+        min_distance: metres. Shorter wanted motions never cause a switch (the box is on
+            its target, or the path is at rest).
+        keep_angle: radians. The current face is kept while the wanted motion is within this
+            angle of its push axis. Above 45° (the most a box's best face can be off), so a
+            switch never leads straight back: the hysteresis is ``keep_angle − 45°``.
+    """
+
+    lookahead: int = 10
+    min_distance: float = 0.01
+    keep_angle: float = np.deg2rad(55.0)
+
+    def __post_init__(self) -> None:
+        if self.lookahead < 1 or not self.min_distance >= 0.0 or not np.pi / 4 < self.keep_angle < np.pi:
+            raise ValueError(f"FaceSwitching: lookahead ≥ 1, min_distance ≥ 0 and 45° < keep_angle < 180°, "
+                             f"got {self.lookahead}, {self.min_distance}, {np.rad2deg(self.keep_angle):.1f}°")
+
+
+def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:
+    """(4, 2) horizontal unit directions (world frame) a push on each face of :data:`PUSH_AXES`
+    drives the box along, for a box at ``box_pose`` (7,) ``[x, y, z, qw, qx, qy, qz]``."""
+    rot = Rotation.from_quat(np.roll(box_pose[3:7], -1)).as_matrix()
+    dirs = np.array([np.sign(a) * rot[:2, abs(a) - 1] for a in PUSH_AXES])
+    return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+
+
+def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config: FaceSwitching) -> int:
+    """The face to push from now: ``current`` unless the wanted motion leaves its cone.
+
+    Args:
+        box_pose: (7,) the box now, world frame.
+        goal_xy: (2,) where the box should get to (the target ``config.lookahead`` steps on),
+            world frame, metres.
+        current: the face pushed now (a value of :data:`PUSH_AXES`).
+        config: the switching rule.
+
+    Returns:
+        the face (a value of :data:`PUSH_AXES`) whose push axis is closest to the wanted motion
+        if the current face's is more than ``keep_angle`` off it, else ``current``.
+    """
+    wanted = np.asarray(goal_xy, dtype=float) - box_pose[:2]
+    distance = float(np.linalg.norm(wanted))
+    if distance < config.min_distance:
+        return current
+    cosines = push_axis_directions(box_pose) @ (wanted / distance)
+    if cosines[PUSH_AXES.index(current)] >= np.cos(config.keep_angle):
+        return current
+    return PUSH_AXES[int(np.argmax(cosines))]

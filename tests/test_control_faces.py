@@ -1,0 +1,56 @@
+"""Face choice: keep the pushed face while the path stays in its cone, else the closest face."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosuite_push.control.faces import PUSH_AXES, FaceSwitching, choose_face, push_axis_directions
+from robosuite_push.control.ik import face_frame
+from tests.conftest import box_at
+
+RULE = FaceSwitching()
+
+
+def heading(deg: float) -> np.ndarray:
+    return np.array([np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))])
+
+
+def test_push_directions_are_the_faces_inward_normals(scene):
+    pose = box_at(scene, x=0.0, y=0.0, yaw=0.7)
+    for axis, direction in zip(PUSH_AXES, push_axis_directions(pose)):
+        _, normal, _ = face_frame(pose, axis, scene.box_size)
+        np.testing.assert_allclose(direction, normal[:2], atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6, -2.0])
+@pytest.mark.parametrize("wanted_deg, expected", [(0.0, 1), (30.0, 1), (-50.0, 1), (90.0, 2), (-90.0, -2),
+                                                  (180.0, -1), (130.0, 2), (-140.0, -1)])
+def test_switches_only_when_the_path_leaves_the_cone(scene, yaw, wanted_deg, expected):
+    """From face +1 (pushing along the box's +x): within 55° it stays, beyond it takes the face
+    closest to the wanted motion, whatever the box's yaw."""
+    pose = box_at(scene, x=0.0, y=0.0, yaw=yaw)
+    goal = pose[:2] + 0.05 * heading(np.rad2deg(yaw) + wanted_deg)
+    assert choose_face(pose, goal, 1, RULE) == expected
+
+
+def test_no_switch_back_across_the_hysteresis(scene):
+    """At 50° from +x the face +2 is closer, but +1 is kept; once on +2 it is kept too."""
+    pose = box_at(scene, x=0.0, y=0.0)
+    goal = pose[:2] + 0.05 * heading(50.0)
+    assert choose_face(pose, goal, 1, RULE) == 1
+    assert choose_face(pose, goal, 2, RULE) == 2
+
+
+def test_a_box_on_its_target_keeps_its_face(scene):
+    pose = box_at(scene, x=0.0, y=0.0)
+    goal = pose[:2] + 0.9 * RULE.min_distance * heading(180.0)  # a small overshoot
+    assert choose_face(pose, goal, 1, RULE) == 1
+    assert choose_face(pose, pose[:2] + 1.1 * RULE.min_distance * heading(180.0), 1, RULE) == -1
+
+
+@pytest.mark.parametrize("kwargs", [{"lookahead": 0}, {"min_distance": -0.01}, {"keep_angle": np.deg2rad(40)},
+                                    {"min_distance": float("nan")}])
+def test_rule_refuses_values_that_would_chatter_or_mean_nothing(kwargs):
+    with pytest.raises(ValueError):
+        FaceSwitching(**kwargs)
