@@ -34,12 +34,11 @@ from tqdm import tqdm
 
 from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.faces import FaceSwitching, choose_face
-from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action,
-                                       recontact_waypoints)
+from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
+                                       push_action, recontact_waypoints)
 from robosuite_push.env.cloning import Snapshot, StateCloningWrapper
 from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
-from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import InputError
 from robosuite_push.metrics import summary
 from robosuite_push.outputs.files import atomic_path
@@ -346,11 +345,7 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
     exe.set_target(target_poses[0])
-    centre, normal, _ = face_frame(exe.box_pose, push_axis, scene.box_size)
-    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre_contact[2] = geometry.site_z
-    eef = np.array(exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]])
-    for goal in approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ):
+    for goal in approach_waypoints(_eef(exe), pre_contact(exe.box_pose, push_axis, geometry), geometry, CONTROL_FREQ):
         states.append(exe.sim.get_state().flatten())
         actions.append(hold_action(goal))
         execution.step(actions[-1])
@@ -368,7 +363,8 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
     }
     return _Progress(fingerprint=fingerprint, step=0, snapshot=snapshot, rng=np.random.default_rng(config.seed),
                      method_state=_method_state(method), identifier_state=None, states=states, actions=actions,
-                     approach_steps=len(actions), push_axis=push_axis, arrays=arrays, evaluations=0, rejected={}, elapsed=0.0)
+                     approach_steps=len(actions), push_axis=push_axis, arrays=arrays, evaluations=0, rejected={},
+                     elapsed=0.0)
 
 
 #: A re-contact holds its last goal until the rod is this close to it (m), for at most so many steps.
@@ -380,20 +376,22 @@ def _recontact(execution, exe, run: _Progress, box_pose: np.ndarray, old_axis: i
     """Take the rod from face ``old_axis`` to behind face ``new_axis`` in the execution env,
     recording the steps (the ghost stays at ``target``, the box is not touched)."""
     _, old_normal, _ = face_frame(box_pose, old_axis, scene.box_size)
-    centre, normal, _ = face_frame(box_pose, new_axis, scene.box_size)
-    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre_contact[2] = geometry.site_z
-    site = exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]]
+    end = pre_contact(box_pose, new_axis, geometry)
     exe.set_target(target)
-    goals = list(recontact_waypoints(np.array(site), old_normal, pre_contact, geometry, CONTROL_FREQ))
+    goals = list(recontact_waypoints(_eef(exe), old_normal, end, geometry, CONTROL_FREQ))
     # Some faces are reached in a slower arm pose: hold until the rod is there (or give up).
-    goals += [pre_contact] * _SETTLE_MAX
+    goals += [end] * _SETTLE_MAX
     for k, goal in enumerate(goals):
-        if k >= len(goals) - _SETTLE_MAX and np.linalg.norm(site - pre_contact) < _SETTLE_TOL:
+        if k >= len(goals) - _SETTLE_MAX and np.linalg.norm(_eef(exe) - end) < _SETTLE_TOL:
             break
         run.states.append(exe.sim.get_state().flatten())
         run.actions.append(hold_action(goal))
         execution.step(run.actions[-1])
+
+
+def _eef(exe) -> np.ndarray:
+    """(3,) the end-effector site's world position, metres."""
+    return np.array(exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]])
 
 
 def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:

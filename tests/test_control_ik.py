@@ -9,7 +9,7 @@ import pytest
 
 from robosuite_push.config import SceneConfig
 from robosuite_push.control.ik import (
-    Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action, recontact_waypoints,
+    Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact, push_action, recontact_waypoints,
 )
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
 from robosuite_push.env.pusher import ROD_RADIUS
@@ -33,8 +33,7 @@ def rod_box_force(env) -> np.ndarray:
 def approach(env, scene, push_axis):
     geometry = PushGeometry(scene.box_size, scene.table_top_z)
     centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
-    pre = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre[2] = geometry.site_z
+    pre = pre_contact(env.box_pose, push_axis, geometry)
     eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
     for goal in approach_waypoints(eef, pre, geometry, CONTROL_FREQ):
         env.step(hold_action(goal))
@@ -89,8 +88,7 @@ def test_recontact_goes_around_without_touching_the_box(scene, new_axis):
     assert np.linalg.norm(rod_box_force(env)) > 0.0
     before = env.box_pose
     new_centre, new_normal, _ = face_frame(before, new_axis, scene.box_size)
-    pre = new_centre - new_normal * (ROD_RADIUS + geometry.standoff)
-    pre[2] = geometry.site_z
+    pre = pre_contact(before, new_axis, geometry)
     eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
     goals = recontact_waypoints(eef, normal, pre, geometry, CONTROL_FREQ)
     assert (goals[0] - eef) @ normal < 0.0  # the first move is straight back from the face

@@ -116,6 +116,16 @@ def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarr
     return centre, normal, tangent
 
 
+def pre_contact(box_pose: np.ndarray, push_axis: int, geometry: PushGeometry) -> np.ndarray:
+    """(3,) end-effector position, metres, world frame, from which the rod pushes face
+    ``push_axis`` (see :func:`face_frame`) of a box at ``box_pose`` (7,): behind the face centre
+    by ``geometry.standoff``, at the pushing height."""
+    centre, normal, _ = face_frame(box_pose, push_axis, geometry.box_size)
+    position = centre - normal * (ROD_RADIUS + geometry.standoff)
+    position[2] = geometry.site_z
+    return position
+
+
 def press_offset(env, force: np.ndarray) -> np.ndarray:
     """Goal offset (3,) metres that makes the OSC push with ``force`` ((3,) newtons, world frame).
 

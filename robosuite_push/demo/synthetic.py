@@ -50,10 +50,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from robosuite_push.config import SceneConfig, TagPlacement
-from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
+from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
+                                       push_action)
 from robosuite_push.demo.io import Demo, write_demo
 from robosuite_push.demo.placement import Placement
-from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import InputError
 
 #: The box of the synthetic demo: extents (m); a 0.08 m tag (id 0) centred on the top face and a
@@ -459,11 +459,9 @@ def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> Pus
     start = env.box_pose
 
     # Approach, as imitation.py does: up, across above the box, down behind the pushed face.
-    centre, normal, _ = face_frame(start, profile.push_axis, scene.box_size)
-    pre_contact = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre_contact[2] = geometry.site_z
+    behind = pre_contact(start, profile.push_axis, geometry)
     eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
-    waypoints = approach_waypoints(eef, pre_contact, geometry, CONTROL_FREQ)
+    waypoints = approach_waypoints(eef, behind, geometry, CONTROL_FREQ)
     for goal in waypoints:
         env.step(hold_action(goal))
     snapshot = take_snapshot(env)
@@ -477,7 +475,7 @@ def simulate_push(env, config: SyntheticConfig, rng: np.random.Generator) -> Pus
         qpos = [np.array(env.sim.data.qpos)]
         for t, f in zip(times[:-1], forces):
             if t < profile.rest_s:  # the rod waits behind the face (pushing at f = 0 would tap it)
-                action = hold_action(pre_contact)
+                action = hold_action(behind)
             else:
                 c, n, tangent = face_frame(env.box_pose, profile.push_axis, scene.box_size)
                 action = push_action(env, Push(float(f), c + offset * tangent, n), geometry)

@@ -948,9 +948,9 @@ def pushing_state(info: dict[str, Any] | None = None, pushes: int = 5, force: fl
         :class:`~robosuite_push.control.ik.PushGeometry` used.
     """
     from robosuite_push.config import SceneConfig
-    from robosuite_push.control.ik import Push, PushGeometry, approach_waypoints, face_frame, hold_action, push_action
+    from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action,
+                                           pre_contact, push_action)
     from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
-    from robosuite_push.env.pusher import ROD_RADIUS
 
     if info is None:
         scene = SceneConfig()
@@ -958,9 +958,7 @@ def pushing_state(info: dict[str, Any] | None = None, pushes: int = 5, force: fl
     scene = SceneConfig.from_dict(info["scene"])
     env = make_env(info)
     geometry = PushGeometry(scene.box_size, scene.table_top_z)
-    centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
-    pre = centre - normal * (ROD_RADIUS + geometry.standoff)
-    pre[2] = geometry.site_z
+    pre = pre_contact(env.box_pose, push_axis, geometry)
     eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
     for goal in approach_waypoints(eef, pre, geometry, CONTROL_FREQ):
         env.step(hold_action(goal))
