@@ -150,3 +150,24 @@ def test_existing_video_needs_force(tmp_path, result_file):
     video.write_bytes(b"old")
     assert_clean_error(run_script("playback.py", result_file, "--video", video), "exists", "--force")
     assert video.read_bytes() == b"old"
+
+
+def test_ghost_and_frames_wait_during_a_recontact():
+    """Push i is action ``push/action_index[i]``; between two pushes a re-contact's actions show
+    the target the box waits at, and so do the video's frames of its states."""
+    from robosuite_push.demo.playback import push_action_index, target_at_action
+    from robosuite_push.outputs.video import run_frames
+
+    targets = np.zeros((5, 7))
+    targets[:, 0] = np.arange(5)  # target i is recognisable by its x
+    # 2 approach actions, pushes 0 and 1, a 3-action re-contact, pushes 2 and 3: 9 actions
+    index = np.array([2, 3, 7, 8])
+    demo = Demo(env_info={}, target_times=np.arange(5) * 0.05, target_poses=targets, states=np.zeros((9, 3)),
+                actions=np.zeros((9, 6)), model_file="", attrs={"kind": "imitation", "approach_steps": 2},
+                datasets={"push/action_index": index})
+    np.testing.assert_array_equal(push_action_index(demo), index)
+    ghosts = [int(target_at_action(demo, k)[0]) for k in range(9)]
+    assert ghosts == [0, 0, 1, 2, 2, 2, 2, 3, 4]  # the approach at the start, the re-contact waiting at 2
+    assert run_frames(demo) == [(0, 0), (1, 0), (2, 0), (3, 1), (4, 2), (5, 2), (6, 2), (7, 2), (8, 3), (9, 4)]
+    del demo.datasets["push/action_index"]  # without re-contacts: the pushes follow the approach
+    np.testing.assert_array_equal(push_action_index(demo), [2, 3, 4, 5])
