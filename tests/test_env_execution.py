@@ -7,7 +7,7 @@ import pytest
 from robosuite.wrappers import DomainRandomizationWrapper
 
 from robosuite_push.config import GapConfig
-from robosuite_push.control.ik import Push, PushGeometry, face_frame, push_action
+from robosuite_push.control.ik import Push, face_frame, push_action
 from robosuite_push.env.execution import apply_dynamics, make_execution_env, read_dynamics
 from robosuite_push.env.factory import env_info, make_env, unwrap
 from tests.conftest import box_at

@@ -402,8 +402,6 @@ def calibration_files(tmp_path_factory) -> dict[str, bytes]:
     """Valid OpenCV (YAML, XML) and ROS camera_info calibration files of the default camera."""
     import inspect
 
-    import cv2
-
     if "default_tag_size_m" not in inspect.signature(load_camera).parameters:
         pytest.skip("load_camera reads no OpenCV/ROS calibration files (yet)")
     c = json.loads(CAMERAS[0].read_text())

@@ -47,6 +47,29 @@ def test_parameterization_maps_the_unit_box(ctx):
     assert low.penalty == 0.0 and high.penalty == pytest.approx(2 * params.regularization)
 
 
+@pytest.mark.parametrize("ahead", [False, True])
+def test_paper_search_samples_eq_4_to_6(ctx, ahead):
+    """Forces uniform in [f_min, f_max] (eq. 4); contacts uniform in a square about the face
+    centre shifted by ``I · w_p · e`` along the normal (eq. 6), ``I = −1`` if the box is ahead
+    of its target along the push (eq. 5); every push along the face normal; one batch."""
+    error = 0.01
+    target = ctx.box_pose.copy()
+    target[:3] += (-1.0 if ahead else 1.0) * error * ctx.normal  # the box ahead of (behind) its target
+    step = StepContext(0, ctx.box_pose, target, target, error, ctx.face_centre, ctx.normal, ctx.tangent, 0.1)
+    method = PaperSearch(samples=400, f_min=2.0, f_max=12.0, half_width=0.01, w_p=1.0)
+    method.begin(step, np.random.default_rng(1))
+    pushes = method.ask()
+    assert len(pushes) == 400 and method.ask() == []
+    forces = np.array([p.f for p in pushes])
+    assert forces.min() >= 2.0 and forces.max() <= 12.0 and forces.std() == pytest.approx(10 / np.sqrt(12), rel=0.1)
+    offsets = np.array([p.contact - ctx.face_centre for p in pushes])
+    along, across = offsets @ ctx.normal, offsets @ ctx.tangent
+    centre = (-1.0 if ahead else 1.0) * error
+    assert np.abs(along - centre).max() <= 0.01 and np.abs(across).max() <= 0.01
+    assert along.mean() == pytest.approx(centre, abs=1e-3) and abs(across.mean()) < 1e-3
+    assert all(p.direction is None and np.array_equal(p.normal, ctx.normal) for p in pushes)
+
+
 def test_target_velocities_are_central_differences():
     t = np.arange(6) * 0.05
     poses = np.zeros((6, 7))

@@ -176,7 +176,7 @@ def plot_trajectory(traj: BoxTrajectory, out_path: str | Path, title: str | None
         m = np.linalg.inv(ref) @ np.where(np.isfinite(poses), poses, 0.0)
         m[~np.isfinite(poses[:, 0, 0])] = np.nan
         return m
-    smoothed, measured, raw = rel(traj.camera_poses), rel(traj.measured_poses), rel(meas.poses)
+    smoothed, raw = rel(traj.camera_poses), rel(meas.poses)
     yaw = lambda m: np.degrees(np.arctan2(m[:, 1, 0], m[:, 0, 0]))  # noqa: E731
     out = traj.outliers
 
