@@ -378,15 +378,19 @@ def _recontact(execution, exe, run: _Progress, box_pose: np.ndarray, old_axis: i
     _, old_normal, _ = face_frame(box_pose, old_axis, scene.box_size)
     end = pre_contact(box_pose, new_axis, geometry)
     exe.set_target(target)
-    goals = list(recontact_waypoints(_eef(exe), old_normal, end, geometry, CONTROL_FREQ))
-    # Some faces are reached in a slower arm pose: hold until the rod is there (or give up).
-    goals += [end] * _SETTLE_MAX
-    for k, goal in enumerate(goals):
-        if k >= len(goals) - _SETTLE_MAX and np.linalg.norm(_eef(exe) - end) < _SETTLE_TOL:
-            break
+
+    def step(goal: np.ndarray) -> None:
         run.states.append(exe.sim.get_state().flatten())
         run.actions.append(hold_action(goal))
         execution.step(run.actions[-1])
+
+    for goal in recontact_waypoints(_eef(exe), old_normal, end, geometry, CONTROL_FREQ):
+        step(goal)
+    # Some faces are reached in a slower arm pose: hold until the rod is there (or give up).
+    for _ in range(_SETTLE_MAX):
+        if np.linalg.norm(_eef(exe) - end) < _SETTLE_TOL:
+            break
+        step(end)
 
 
 def _eef(exe) -> np.ndarray:

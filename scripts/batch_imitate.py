@@ -64,8 +64,8 @@ def main() -> int:
     from robosuite_push.batch import check_out, cross_product, plan, read_jobs, run_batch
 
     given = {name: getattr(args, name) for name in
-             ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces", "workers", "gap",
-              "baseline")
+             ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces", "workers",
+              "gap", "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

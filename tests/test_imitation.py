@@ -134,6 +134,7 @@ def test_recontact_leaves_the_box_and_the_clock_alone(l_turn_runs):
     index, axes = result.datasets["push/action_index"], result.datasets["push/face_axis"]
     assert index[0] == result.attrs["approach_steps"]
     gaps = np.diff(index)
+    assert np.any(gaps > 1)  # there is a re-contact to look at
     assert set(np.nonzero(gaps > 1)[0] + 1) == set(np.nonzero(np.diff(axes))[0] + 1)
     env = make_env(result.env_info)
     box_q = env.sim.model.jnt_qposadr[env.sim.model.joint_name2id(env.box.joints[0])]

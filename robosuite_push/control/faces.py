@@ -15,7 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from robosuite_push.control.ik import push_direction
 
 #: The four pushable faces of a box standing on the table.
 PUSH_AXES = (1, -1, 2, -2)
@@ -48,9 +49,7 @@ class FaceSwitching:
 def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:
     """(4, 2) horizontal unit directions (world frame) a push on each face of :data:`PUSH_AXES`
     drives the box along, for a box at ``box_pose`` (7,) ``[x, y, z, qw, qx, qy, qz]``."""
-    rot = Rotation.from_quat(np.roll(box_pose[3:7], -1)).as_matrix()
-    dirs = np.array([np.sign(a) * rot[:2, abs(a) - 1] for a in PUSH_AXES])
-    return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    return np.array([push_direction(box_pose, axis)[:2] for axis in PUSH_AXES])
 
 
 def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config: FaceSwitching) -> int:

@@ -93,6 +93,15 @@ class Push:
         return Push(self.f, contact, turn.apply(self.normal), direction, self.x, self.penalty)
 
 
+def push_direction(box_pose: np.ndarray, push_axis: int) -> np.ndarray:
+    """(3,) horizontal unit vector, world frame, along which a push on face ``push_axis`` (see
+    :func:`face_frame`) drives a box at ``box_pose`` (7,): the face's inward normal."""
+    rot = Rotation.from_quat(np.roll(box_pose[3:7], -1)).as_matrix()
+    normal = np.sign(push_axis) * rot[:, abs(push_axis) - 1]
+    normal = np.array([normal[0], normal[1], 0.0])
+    return normal / np.linalg.norm(normal)
+
+
 def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pushed face of a box: centre, inward normal and tangent, world frame.
 
@@ -106,12 +115,8 @@ def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarr
         centre: (3,) face centre, metres; normal: (3,) horizontal unit inward normal;
         tangent: (3,) horizontal unit vector along the face (normal rotated +90° about z).
     """
-    rot = Rotation.from_quat(np.roll(box_pose[3:7], -1)).as_matrix()
-    axis, sign = abs(push_axis) - 1, np.sign(push_axis)
-    normal = sign * rot[:, axis]
-    normal = np.array([normal[0], normal[1], 0.0])
-    normal /= np.linalg.norm(normal)
-    centre = box_pose[:3] - normal * 0.5 * float(box_size[axis])
+    normal = push_direction(box_pose, push_axis)
+    centre = box_pose[:3] - normal * 0.5 * float(box_size[abs(push_axis) - 1])
     tangent = np.array([-normal[1], normal[0], 0.0])
     return centre, normal, tangent
 
