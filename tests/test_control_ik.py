@@ -3,41 +3,14 @@ face do not touch the box."""
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
 from robosuite_push.config import SceneConfig
-from robosuite_push.control.ik import (
-    Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact, push_action, recontact_waypoints,
-)
+from robosuite_push.control.ik import Push, face_frame, hold_action, pre_contact, push_action, recontact_waypoints
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
 from robosuite_push.env.pusher import ROD_RADIUS
-from tests.conftest import box_at
-
-
-def rod_box_force(env) -> np.ndarray:
-    """(3,) total contact force between the rod and the box, world frame, newtons."""
-    model, data = env.sim.model._model, env.sim.data._data
-    rod = model.geom("gripper0_right_rod_collision").id
-    total, wrench = np.zeros(3), np.zeros(6)
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        if {contact.geom1, contact.geom2} == {rod, env.box_geom_id}:
-            mujoco.mj_contactForce(model, data, i, wrench)
-            force = contact.frame.reshape(3, 3).T @ wrench[:3]
-            total += force if contact.geom1 == rod else -force
-    return total
-
-
-def approach(env, scene, push_axis):
-    geometry = PushGeometry(scene.box_size, scene.table_top_z)
-    centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
-    pre = pre_contact(env.box_pose, push_axis, geometry)
-    eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
-    for goal in approach_waypoints(eef, pre, geometry, CONTROL_FREQ):
-        env.step(hold_action(goal))
-    return geometry, centre, normal
+from tests.conftest import approach, box_at, rod_box_force
 
 
 @pytest.fixture(scope="module")

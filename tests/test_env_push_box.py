@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import robosuite
 
 from robosuite_push.config import SceneConfig, TagPlacement
+from robosuite_push.control.ik import Push, push_action
 from robosuite_push.env.factory import controller_config, env_info, make_env
-from tests.conftest import box_at
+from tests.conftest import approach, box_at, rod_box_force
 
 
 def test_registered_with_robosuite_and_steps():
@@ -31,6 +33,28 @@ def test_box_mass_size_friction_from_scene():
     np.testing.assert_allclose(model.geom_size[env.box_geom_id], [0.1, 0.05, 0.04])
     np.testing.assert_allclose(model.geom_friction[env.box_geom_id], [0.41, 0.005, 0.0001])
     np.testing.assert_allclose(model.geom_friction[env.table_geom_id], [0.6, 0.005, 0.0001])
+
+
+@pytest.mark.parametrize("pusher_friction, mu", [(None, 0.5), (0.1, 0.1), (0.3, 0.3)])
+def test_pusher_friction_is_what_the_rod_slides_with(pusher_friction, mu):
+    """The rod pressed on a fixed box and slid along its face: the friction force reaches
+    ``mu`` times the normal force, no more. ``None``: MuJoCo's max rule, the box's 0.5 over the
+    rod geom's 0.3; a value replaces it, also one below the box's (the rod's contact priority)."""
+    scene = SceneConfig(box_mass=500.0)  # held by 2450 N of table friction
+    info = env_info(scene, box_at(scene, y=-0.05, yaw=0.2))
+    if pusher_friction is not None:
+        info["pusher_friction"] = pusher_friction
+    env = make_env(info)
+    geometry, centre, normal = approach(env, scene, push_axis=2)
+    tangent = np.array([-normal[1], normal[0], 0.0])
+    ratios = []
+    for k in range(45):  # 15 steps pressing, then sliding 1 mm per step
+        env.step(push_action(env, Push(10.0, centre + 0.001 * max(k - 15, 0) * tangent, normal), geometry))
+        force = rod_box_force(env)
+        if k >= 20 and force @ normal > 1.0:
+            ratios.append(abs(force @ tangent) / (force @ normal))
+    assert len(ratios) > 10 and 0.95 * mu < max(ratios) < 1.01 * mu
+    assert env.sim.model.geom_friction[env.box_geom_id][0] == 0.5  # the box itself is unchanged
 
 
 def test_box_starts_at_init_pose_and_rests(env, scene):

@@ -109,6 +109,11 @@ class PushBox(ManipulationEnv):
         success_yaw_tol_deg: yaw difference to the target under which it is solved, degrees.
         initialization_noise: robosuite's joint noise; ``None`` (default) for a repeatable reset.
         gripper_types: the pusher (default: :class:`~robosuite_push.env.pusher.PushRod`).
+        pusher_friction: sliding friction coefficient of the rod against the box, e.g. 0.1 for a
+            PTFE-tipped rod. ``None`` (default): MuJoCo's rule for two geoms, the larger of the
+            two coefficients — the box's own (0.5 nominal, and perturbed with it by the gap).
+            A number gives the rod's geom contact priority, so that this coefficient is used
+            whatever the box's.
         reward_shaping: dense reward ``1 - tanh(10 · distance)`` instead of the sparse success.
         Every other argument is robosuite's ``ManipulationEnv``'s, with the same defaults as
         ``Lift`` except ``use_camera_obs=False``.
@@ -151,6 +156,7 @@ class PushBox(ManipulationEnv):
         renderer_config=None,
         seed=None,
         extra_cameras: dict[str, dict[str, Any]] | None = None,
+        pusher_friction: float | None = None,
     ):
         # scene: table and box
         if scene is None:
@@ -178,6 +184,12 @@ class PushBox(ManipulationEnv):
 
         # named cameras to add to the arena: {name: {"pos": (3,), "quat": (4,) wxyz, "fovy": deg}}
         self.extra_cameras = dict(extra_cameras or {})
+
+        # the rod's friction against the box (None: MuJoCo's max rule)
+        if pusher_friction is not None and not (isinstance(pusher_friction, (int, float))
+                                                and 0.0 <= pusher_friction < float("inf")):
+            raise ValueError(f"pusher_friction must be a number ≥ 0 or None, got {pusher_friction!r}")
+        self.pusher_friction = pusher_friction
 
         super().__init__(
             robots=robots,
@@ -239,6 +251,8 @@ class PushBox(ManipulationEnv):
 
         xpos = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
         self.robots[0].robot_model.set_base_xpos(xpos)
+        if self.pusher_friction is not None:
+            self._set_pusher_friction(self.pusher_friction)
 
         mujoco_arena = TableArena(
             table_full_size=self.table_full_size,
@@ -267,6 +281,19 @@ class PushBox(ManipulationEnv):
             mujoco_robots=[robot.robot_model for robot in self.robots],
             mujoco_objects=self.box,
         )
+
+    def _set_pusher_friction(self, mu: float) -> None:
+        """Give the rod's collision geom sliding friction ``mu`` and contact priority 1: of two
+        geoms in contact MuJoCo takes the friction of the one with the higher priority (and the
+        maximum only when they are equal), so the rod–box contact slides with ``mu``."""
+        geoms = [g for g in self.robots[0].robot_model.worldbody.iter("geom")
+                 if g.get("name", "").endswith("rod_collision")]
+        if not geoms:
+            raise ValueError("pusher_friction: the gripper has no rod_collision geom (not a PushRod)")
+        for geom in geoms:
+            torsional, rolling = geom.get("friction", "1 0.005 0.0001").split()[1:]
+            geom.set("friction", f"{mu} {torsional} {rolling}")
+            geom.set("priority", "1")
 
     def _setup_references(self):
         """Indices of the box body, its free joint and the ghost's mocap slot."""
