@@ -89,6 +89,10 @@ def cross_product(demos: Sequence[str | Path], methods: Sequence[str], seeds: Se
     return jobs
 
 
+#: The type of each JobSettings field whose default is ``None``.
+_NULLABLE = {"samples": int, "pusher_friction": float}
+
+
 def _setting(name: str, value: Any, where: str) -> Any:
     """``value`` checked against the type of JobSettings' field ``name``."""
     if name not in SETTING_FIELDS:
@@ -101,7 +105,7 @@ def _setting(name: str, value: Any, where: str) -> Any:
         float: isinstance(value, (int, float)) and not isinstance(value, bool),
         str: isinstance(value, str),
     }
-    kind = type(default) if default is not None else int  # samples: int or None
+    kind = type(default) if default is not None else _NULLABLE[name]
     if not (ok[kind] or (default is None and value is None)):
         raise InputError(f"{where}: {name} must be {kind.__name__}, got {value!r}")
     return float(value) if kind is float else value

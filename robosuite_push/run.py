@@ -46,6 +46,8 @@ class JobSettings:
         force_cost: metres per newton of push force added to the search's cost (0: none).
         identify: fit the box's mass and friction online.
         switch_faces: re-contact another face when the path leaves the pushed one's reach.
+        pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
+            ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
         baseline: also run the baseline for comparison.
     """
@@ -61,6 +63,7 @@ class JobSettings:
     force_cost: float = 1e-5
     identify: bool = False
     switch_faces: bool = False
+    pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
 
@@ -74,6 +77,8 @@ class JobSettings:
         for option, value in (("--w-v", self.w_v), ("--force-cost", self.force_cost)):
             if not value >= 0.0:  # also NaN
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
+        if self.pusher_friction is not None and not 0.0 <= self.pusher_friction < float("inf"):
+            raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
 
     def imitation_config(self) -> ImitationConfig:
@@ -92,6 +97,14 @@ def check_output(out: Path, force: bool) -> None:
     parent = out.parent
     if not parent.is_dir() and not out.is_dir():
         raise InputError(f"{out}: folder {parent} does not exist")
+
+
+def with_pusher_friction(demo, mu: float | None):
+    """``demo`` whose ``env_info`` gives the rod friction ``mu`` against the box (unchanged if
+    ``None``), so that every env of the run and the result's playback are built with it."""
+    if mu is None:
+        return demo
+    return dataclasses.replace(demo, env_info={**demo.env_info, "pusher_friction": float(mu)})
 
 
 def check_demo_reachable(demo, source: str) -> None:
@@ -126,10 +139,10 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     check_output(out, force or resume)
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
-    demo = read_demo(demo_path)
+    demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
     check_demo_reachable(demo, str(demo_path))
     config = settings.imitation_config()
-    method = make_method(settings.method, settings.samples, settings.force_cost)
+    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / CHECKPOINT
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,

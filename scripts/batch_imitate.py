@@ -45,6 +45,8 @@ def main() -> int:
     settings.add_argument("--force-cost", type=float, default=None, help="cost of push force, m/N (1e-5)")
     settings.add_argument("--identify", action="store_true", default=None, help="fit mass and friction online")
     settings.add_argument("--switch-faces", action="store_true", default=None, help="re-contact other faces")
+    settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
+                          help="the rod's sliding friction against the box (the box's own)")
     settings.add_argument("--workers", type=positive_int, default=None,
                           help="parallel search envs per job (1); each job reserves that many CPUs")
     settings.add_argument("--gap", default=None, help="sim-to-real gap: default, strong, none")
@@ -64,8 +66,8 @@ def main() -> int:
     from robosuite_push.batch import check_out, cross_product, plan, read_jobs, run_batch
 
     given = {name: getattr(args, name) for name in
-             ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces", "workers",
-              "gap", "baseline")
+             ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
+              "pusher_friction", "workers", "gap", "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

@@ -42,6 +42,9 @@ def main() -> int:
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--switch-faces", action="store_true",
                         help="back off and re-contact another face when the path leaves the pushed one's reach")
+    parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
+                        help="the rod's sliding friction against the box, e.g. 0.1 for a PTFE tip "
+                             "(default: the box's own, 0.5 nominal)")
     parser.add_argument("--workers", type=positive_int, default=default_workers(),
                         help=f"parallel search envs, threads (this machine's cores, {default_workers()}; same results)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")
@@ -64,7 +67,7 @@ def main() -> int:
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
-                           workers=args.workers, baseline=args.baseline)
+                           pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     demo_path = Path(args.demo)
     out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"
     if not args.out:

@@ -37,6 +37,8 @@ def main() -> int:
     parser.add_argument("--force-cost", type=float, default=1e-5, help="cost of push force, m/N (1e-5; 0: eq. 3)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--switch-faces", action="store_true", help="re-contact another face when the path asks")
+    parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
+                        help="the rod's sliding friction against the box (default: the box's own)")
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
     parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs per job (1)")
     parser.add_argument("--out", default=str(ROOT / "out" / "study"), help="results folder (out/study)")
@@ -75,8 +77,10 @@ def main() -> int:
                         method=method, samples=None if method == "baseline" else samples, seed=seed, gap=args.gap,
                         horizon=args.horizon if searched else 1, steer_gain=args.steer_gain if searched else 0.0,
                         w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
-                        identify=args.identify and method != "baseline", switch_faces=args.switch_faces)
+                        identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
+                        pusher_friction=args.pusher_friction)
                     tag = ("_id" if settings.identify else "") + ("_sw" if settings.switch_faces else "")
+                    tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
                     folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     try:

@@ -104,10 +104,10 @@ def test_read_jobs_json(tiny_demo, tmp_path):
 def test_read_jobs_yaml(tiny_demo, tmp_path):
     pytest.importorskip("yaml")
     path = tmp_path / "jobs.yaml"
-    path.write_text(f"- {{demo: {tiny_demo}, method: cma, seed: [3, 4], w_l: 50}}\n")
+    path.write_text(f"- {{demo: {tiny_demo}, method: cma, seed: [3, 4], w_l: 50, pusher_friction: 0.1}}\n")
     jobs = read_jobs(path)
     assert [j.folder for j in jobs] == ["tiny/cma_s3", "tiny/cma_s4"]
-    assert jobs[0].settings.w_l == 50.0
+    assert jobs[0].settings.w_l == 50.0 and jobs[0].settings.pusher_friction == 0.1
 
 
 @pytest.mark.parametrize("content, needle", [
@@ -118,6 +118,7 @@ def test_read_jobs_yaml(tiny_demo, tmp_path):
     ('[{"demo": "DEMO", "sample": 4}]', "job 1: unknown key 'sample'"),
     ('[{"demo": "DEMO", "samples": "4"}]', "job 1: samples must be int"),
     ('[{"demo": "DEMO", "identify": 1}]', "job 1: identify must be bool"),
+    ('[{"demo": "DEMO", "pusher_friction": "low"}]', "job 1: pusher_friction must be float"),
     ('[{"demo": "DEMO", "method": "nope"}]', "job 1: --method: unknown method"),
     ('[{"demo": "DEMO", "seed": [0, 1], "out": "x"}]', "'out' must be one folder"),
     ('[{"demo": "DEMO", "out": "../x"}]', "must be a relative folder"),

@@ -112,6 +112,27 @@ def test_replay_in_process_matches_every_recorded_state(result_file):
     assert errors.max() <= 1e-6
 
 
+def test_a_result_with_a_pusher_friction_replays_with_it():
+    import dataclasses
+
+    from robosuite_push.demo.playback import replay_actions
+    from robosuite_push.env.factory import make_env
+    from robosuite_push.imitation import ImitationConfig, config_dict, imitate
+    from robosuite_push.outputs.result import result_demo
+    from robosuite_push.run import with_pusher_friction
+    from robosuite_push.search.methods import PaperSearch
+
+    target = with_pusher_friction(short_target(), 0.1)
+    method, config = PaperSearch(samples=3), ImitationConfig(seed=0)
+    result = imitate(target.env_info, target.target_poses, method, config, progress=False)
+    demo = result_demo(target, result, config_dict(method, config), make_env(target.env_info).sim.model.get_xml())
+    assert demo.env_info["pusher_friction"] == 0.1
+    assert replay_actions(demo).max() <= 1e-6
+    # the stored value matters: the same actions with the box's own friction go elsewhere
+    info = {k: v for k, v in demo.env_info.items() if k != "pusher_friction"}
+    assert replay_actions(dataclasses.replace(demo, env_info=info)).max() > 1e-5
+
+
 def test_target_demo_plays_its_states(tmp_path):
     path = write_demo(tmp_path / "target.hdf5", short_target())
     video = tmp_path / "target.mp4"
