@@ -38,6 +38,12 @@ def test_make_method_defaults():
     assert make_method("paper").force_cost == 0.0
 
 
+def test_push_angle_stays_inside_the_pushers_friction_cone():
+    assert make_method("cma").params.max_angle == 0.3
+    assert make_method("cma", pusher_friction=0.5).params.max_angle == 0.3  # the cone is wider (0.46)
+    assert make_method("cem", pusher_friction=0.1).params.max_angle == pytest.approx(np.arctan(0.1))
+
+
 def test_parameterization_maps_the_unit_box(ctx):
     params = PushParameterization()
     low, high = params.to_push(np.array([-1.0, 0.0, 0.0]), ctx), params.to_push(np.array([1.0, 1.0, 1.0]), ctx)

@@ -311,13 +311,19 @@ class ConstantPush:
 METHODS = {"paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
 
 
-def make_method(name: str, samples: int | None = None, force_cost: float = 0.0) -> Method:
+def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
+                pusher_friction: float | None = None) -> Method:
     """A method by its ``--method`` name, with ``samples`` evaluations per step if given and
-    ``force_cost`` (m/N) added to each candidate's cost."""
+    ``force_cost`` (m/N) added to each candidate's cost. ``pusher_friction``: the rod's friction
+    against the box if it is set (see ``PushBox``); CEM's and CMA-ES's push angle then stays
+    inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``."""
     cls = METHODS[name]
     if cls is ConstantPush:
         return cls()
     kwargs: dict = {"samples": samples} if samples else {}
     if cls is PaperSearch:
         return cls(force_cost=force_cost, **kwargs)
-    return cls(params=PushParameterization(force_cost=force_cost), **kwargs)
+    max_angle = PushParameterization.max_angle
+    if pusher_friction is not None:
+        max_angle = min(max_angle, float(np.arctan(pusher_friction)))
+    return cls(params=PushParameterization(force_cost=force_cost, max_angle=max_angle), **kwargs)
