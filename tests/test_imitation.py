@@ -144,3 +144,17 @@ def test_recontact_leaves_the_box_and_the_clock_alone(l_turn_runs):
         assert np.abs(box_xyz - box_xyz[0]).max() < 5e-4
         np.testing.assert_array_equal(target_at_action(result, index[i] - 1), result.target_poses[i])
     assert replay_actions(result).max() <= 1e-6
+
+
+def test_a_low_friction_pusher_follows_the_s_curve_closer(tmp_path):
+    """The S-curve moves the contact along the face from one side to the other; a rod that
+    grips (μ 0.5) drags the box out of each turn as it slides, a PTFE-like tip (μ 0.15) does
+    not. Default gap, cma at 100 evaluations per step, seed 0."""
+    demo = ROOT / "demos" / "s_curve.hdf5"
+    settings = JobSettings(method="cma", samples=100, steer_gain=5.0, workers=2)
+    errors = {}
+    for mu in (None, 0.15):
+        metrics, _ = run_job(demo, dataclasses.replace(settings, pusher_friction=mu), tmp_path / str(mu))
+        errors[mu] = metrics["mean_position_error_cm"], metrics["mean_yaw_error_deg"]
+    assert errors[0.15][0] < 0.5 and errors[0.15][1] < 1.2
+    assert errors[0.15][0] < 0.7 * errors[None][0]
