@@ -15,7 +15,7 @@ from typing import Any
 
 from robosuite_push.config import GapConfig
 from robosuite_push.control.faces import FaceSwitching
-from robosuite_push.demo.io import read_demo, write_demo
+from robosuite_push.demo.io import Demo, read_demo, write_demo
 from robosuite_push.errors import InputError
 from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
 from robosuite_push.outputs.files import write_json
@@ -99,7 +99,7 @@ def check_output(out: Path, force: bool) -> None:
         raise InputError(f"{out}: folder {parent} does not exist")
 
 
-def with_pusher_friction(demo, mu: float | None):
+def with_pusher_friction(demo: Demo, mu: float | None) -> Demo:
     """``demo`` whose ``env_info`` gives the rod friction ``mu`` against the box (unchanged if
     ``None``), so that every env of the run and the result's playback are built with it."""
     if mu is None:

@@ -54,6 +54,8 @@ def rod_box_force(env) -> np.ndarray:
 
 
 def approach(env, scene, push_axis):
+    """Bring the rod behind face ``push_axis`` as the imitation's approach does; returns the
+    push geometry and the face's centre and inward normal (world frame)."""
     geometry = PushGeometry(scene.box_size, scene.table_top_z)
     centre, normal, _ = face_frame(env.box_pose, push_axis, scene.box_size)
     pre = pre_contact(env.box_pose, push_axis, geometry)

@@ -110,6 +110,7 @@ DEMO_EDITS = {
     # on the table, but ~1 m from the Panda's base (reach 0.3-0.7 m)
     "unreachable.hdf5": lambda f, g: _move_target(f, g, (0.45, 0.0)),
     "bad_scene.hdf5": lambda f, g: _edit_env_info(f, lambda i: i["scene"].update(box_size=[-0.2, 0.14, 0.12])),
+    "bad_pusher.hdf5": lambda f, g: _edit_env_info(f, lambda i: i.update(pusher_friction=-0.5)),
     "result.hdf5": lambda f, g: _as_result(f, g),
     "result_states.hdf5": lambda f, g: _as_result(f, g, g["states"][()][:, :5]),
 }
@@ -227,6 +228,8 @@ CASES = [
     case(IMITATE, "pose-nan", "--demo {i}/nan_pose.hdf5 " + IM, "nan_pose.hdf5", "NaN"),
     case(IMITATE, "quat-not-unit", "--demo {i}/long_quat.hdf5 " + IM, "long_quat.hdf5", "non-unit quaternion"),
     case(IMITATE, "scene-box-negative", "--demo {i}/bad_scene.hdf5 " + IM, "bad_scene.hdf5", "box_size"),
+    case(IMITATE, "env-info-pusher-friction", "--demo {i}/bad_pusher.hdf5 " + IM, "bad_pusher.hdf5",
+         "pusher_friction", "≥ 0"),
     case(IMITATE, "target-off-table", "--demo {i}/far.hdf5 " + IM, "far.hdf5", "table"),
     case(IMITATE, "target-unreachable", "--demo {i}/unreachable.hdf5 " + IM, "unreachable.hdf5", "reach"),
     # --- imitate.py: options and the output folder
@@ -312,6 +315,7 @@ CASES = [
     case(PLAYBACK, "quat-not-unit", "{i}/long_quat.hdf5", "long_quat.hdf5", "quaternion"),
     case(PLAYBACK, "states-shape", "{i}/states_shape.hdf5", "states_shape.hdf5", "states"),
     case(PLAYBACK, "scene-box-negative", "{i}/bad_scene.hdf5", "bad_scene.hdf5", "box_size"),
+    case(PLAYBACK, "env-info-pusher-friction", "{i}/bad_pusher.hdf5", "bad_pusher.hdf5", "pusher_friction"),
     case(PLAYBACK, "video-folder-missing", "{root}/demos/default.hdf5 --video {o}/no/run.mp4",
          "{o}/no/run.mp4", "does not exist"),
     case(PLAYBACK, "video-under-file", "{root}/demos/default.hdf5 --video {i}/file.txt/run.mp4", "file.txt"),

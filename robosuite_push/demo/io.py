@@ -99,6 +99,9 @@ def _validate_env_info(info: dict[str, Any], source: str) -> None:
         raise InputError(f"{source}: env_info 'controller_configs' must be an object")
     if info.get("extra_cameras") is not None and not isinstance(info["extra_cameras"], dict):
         raise InputError(f"{source}: env_info 'extra_cameras' must be an object")
+    mu = info.get("pusher_friction")
+    if mu is not None and not (isinstance(mu, (int, float)) and not isinstance(mu, bool) and 0.0 <= mu < float("inf")):
+        raise InputError(f"{source}: env_info 'pusher_friction' must be a number ≥ 0, got {mu!r}")
     if "scene" not in info:
         raise InputError(f"{source}: env_info has no 'scene'")
     SceneConfig.from_dict(info["scene"], source=f"{source}: env_info scene")
@@ -165,7 +168,7 @@ def read_demo(path: str | Path) -> Demo:
     Raises:
         InputError: missing file, not hdf5 (or damaged), missing group or dataset, wrong shapes or
             dtypes, NaN or infinite values, bad poses, an ``env_info`` PushBox cannot be built from
-            (unknown keys, an invalid scene, a bad ``box_init_pose``).
+            (unknown keys, an invalid scene, a bad ``box_init_pose`` or ``pusher_friction``).
     """
     path = Path(path)
     if not path.is_file():

@@ -186,8 +186,8 @@ class PushBox(ManipulationEnv):
         self.extra_cameras = dict(extra_cameras or {})
 
         # the rod's friction against the box (None: MuJoCo's max rule)
-        if pusher_friction is not None and not (isinstance(pusher_friction, (int, float))
-                                                and 0.0 <= pusher_friction < float("inf")):
+        if pusher_friction is not None and (isinstance(pusher_friction, bool) or not (
+                isinstance(pusher_friction, (int, float)) and 0.0 <= pusher_friction < float("inf"))):
             raise ValueError(f"pusher_friction must be a number ≥ 0 or None, got {pusher_friction!r}")
         self.pusher_friction = pusher_friction
 
