@@ -451,11 +451,11 @@ def _identification_report(identifier: OnlineIdentifier, dynamics: dict[str, Any
     half = len(achieved) // 2
     err = 1000 * np.linalg.norm(predicted[:, :2] - achieved[:, :2], axis=1)
     nom = 1000 * np.linalg.norm(nominal_predicted[:, :2] - achieved[:, :2], axis=1)
-    true = dynamics["drawn"]
+    true, nominal = dynamics["drawn"], dynamics["nominal"]
     return {
         "estimated": identifier.estimate(),
         "true": dynamics_summary(true["box_mass"], true["box_friction"][0], true["table_friction"][0]),
-        "nominal": dynamics_summary(*map(float, identifier.nominal)),
+        "nominal": dynamics_summary(nominal["box_mass"], nominal["box_friction"][0], nominal["table_friction"][0]),
         "prediction_error_mm": {"first_half": float(err[:half].mean()), "second_half": float(err[half:].mean())},
         "nominal_prediction_error_mm": {"first_half": float(nom[:half].mean()),
                                         "second_half": float(nom[half:].mean())},

@@ -96,8 +96,8 @@ def main() -> int:
         ident = metrics["identification"]
         est, true = ident["estimated"], ident["true"]
         print(f"identified: mass {est['box_mass']:.3f} kg (true {true['box_mass']:.3f}), friction box "
-              f"{est['box_friction']:.3f} (true {true['box_friction']:.3f}), table {est['table_friction']:.3f} "
-              f"(true {true['table_friction']:.3f}), friction force "
+              f"{est['box_friction']:.3f} (true {true['box_friction']:.3f}), box-table contact "
+              f"{est['contact_friction']:.3f} (true {true['contact_friction']:.3f}), friction force "
               f"{est['friction_force_n']:.2f} N (true {true['friction_force_n']:.2f}); one-step prediction error, "
               f"2nd half: {ident['prediction_error_mm']['second_half']:.2f} mm "
               f"(nominal model {ident['nominal_prediction_error_mm']['second_half']:.2f} mm)")

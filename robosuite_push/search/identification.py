@@ -2,28 +2,33 @@
 
 The search env starts with the nominal scene; the execution env has other, unknown dynamics.
 After each executed step the identifier keeps ``(snapshot before, action, box pose after)``;
-every ``every`` steps it fits factors of the box's mass and friction so that the search env,
-restored to each kept snapshot and stepped with the executed action, predicts the observed
-box poses best: a few more generations of one CMA-ES on the log-factors that lives for the
-whole run, so that its step size keeps shrinking (the dynamics do not change, only the window
-does). The estimate is written into the search env's model.
+every ``every`` steps it fits the box's mass and friction so that the search env, restored to
+each kept snapshot and stepped with the executed action, predicts the observed box positions
+best: a few more generations of one CMA-ES on the log-factors that lives for the whole run, so
+that its step size keeps shrinking (the dynamics do not change, only the window does). The
+estimate is written into the search env's model.
 
-Precision matters more than one would think: a one-step prediction is exact with the true
-values, but 1 % off in mass or friction already costs ≈0.07–0.11 mm of it, 0.1 % ≈0.02–0.04 mm,
-against ≈0.16–0.18 mm for the nominal model's 13 % (MuJoCo's soft contacts and friction cones,
-measured on the real straight demo's box). Hence the long-lived optimizer.
+What is fitted. MuJoCo gives a contact the larger of its two geoms' coefficients, so in the
+execution env the box slides on the table with ``max(μ_box, μ_table)`` and the rod pushes it
+with ``max(μ_rod, μ_box)``. Fitting the two geoms' own coefficients couples the two contacts
+through the maximum (a ridge the optimizer keeps falling off). So the search env's table geom
+is given contact priority, and its coefficient *is* the box–table contact's: the fit's three
+parameters are the box's mass, the box's coefficient (it acts only against the rod) and the
+box–table contact's coefficient, each acting on its own. The table's own coefficient is not
+identified: the motion only ever sees the larger of the pair.
 
-What is fitted: the box's mass, the box's sliding friction and the table's. MuJoCo gives a
-contact the larger of its two geoms' coefficients, so the box slides on the table with
-``max(μ_box, μ_table)`` while the rod (μ 0.3) pushes the box with ``max(0.3, μ_box)``: one
-friction factor for both — the obvious model — leaves a one-step prediction error of ≈0.1 mm
-whenever the table's coefficient is the larger (measured: 0.08–0.11 mm, against 0 with the
-three values right).
+The landscape is a needle. A one-step prediction with the true values is exact (the search env
+then *is* the execution env), but where a contact makes or breaks within the step the predicted
+position jumps: off by 0.5 % in mass or friction, a few steps of a window are already off by
+0.05–0.1 mm while most are still nearly exact; beyond ≈1 % nearly every step is off by about as
+much as the nominal model's (measured on the real straight demo's box). Hence a robust (L1)
+loss over a long window, which keeps the jumping steps from drowning the others, and the
+long-lived optimizer.
 
 Identifiability: while the box slides quasi-statically, what resists the push is the friction
-force ``μ·m·g``; mass alone shows only through acceleration. So the product is identified well
-and the split between the two less so — :meth:`OnlineIdentifier.estimate` reports each and the
-product.
+force ``μ·m·g``; mass alone shows only through acceleration, and the box's own coefficient only
+when the contact slides along the face. :meth:`OnlineIdentifier.estimate` reports each and the
+product; a Gaussian prior keeps what the data do not tell near nominal.
 """
 
 from __future__ import annotations
@@ -44,28 +49,41 @@ class IdentificationConfig:
     """Attributes:
     window: executed steps in the fit (a sliding window), ≥ 1.
     every: refit period, control steps.
-    generations: CMA-ES generations per refit.
+    generations: CMA-ES generations per refit (at ``popsize``; fewer, for the same number of
+        evaluations, once restarts have grown the population).
     popsize: candidates per generation.
     log_bound: the factors stay within ``[e^-b, e^b]`` of nominal.
     prior: standard deviation of the log-factors' Gaussian prior around nominal (``inf``: none).
         Along the mass–friction valley the data barely tell; the prior keeps the estimate near
         nominal there instead of letting it drift to a heavy, slippery box.
-    noise_m: standard deviation of a predicted position, metres, that the prior is weighed
-        against (squared errors are divided by its square).
+    noise_m: scale of a predicted position's error, metres, that the prior is weighed against
+        (the loss is a Laplace one: the window's distances divided by it).
+    restart_sigma: the optimizer restarts once its step size (log-factors) is below this.
+    restart_step: the restarted optimizer's initial step size (log-factors).
+    max_popsize: restarts double the population up to this.
+    min_moving: fitting starts once the window holds this many steps in which the box moved
+        (before, a box at rest tells nothing, and a fit on it only shrinks the step size).
+    moving_m: the box moved in a step if its position changed by more than this, metres.
     """
 
-    window: int = 12
-    every: int = 4
+    window: int = 40
+    every: int = 2
     generations: int = 4
     popsize: int = 8
     log_bound: float = 1.0
     prior: float = 0.3
     noise_m: float = 5e-5
+    restart_sigma: float = 0.02
+    restart_step: float = 0.1
+    max_popsize: int = 32
+    min_moving: int = 3
+    moving_m: float = 1e-4
 
 
 def set_box_dynamics(env, mass: float, box_friction: float, table_friction: float | None = None) -> None:
     """Set the box mass (kg) and the sliding friction of the box and of the table (default: the
-    box's). MuJoCo gives each contact the larger coefficient of its two geoms."""
+    box's). MuJoCo gives each contact the larger coefficient of its two geoms, unless one geom
+    has the higher contact priority (:func:`give_table_priority`)."""
     env = unwrap(env)
     model = env.sim.model
     model.body_mass[env.box_body_id] = mass
@@ -73,11 +91,27 @@ def set_box_dynamics(env, mass: float, box_friction: float, table_friction: floa
     model.geom_friction[env.table_geom_id, 0] = box_friction if table_friction is None else table_friction
 
 
+def give_table_priority(env) -> None:
+    """Make the table geom's coefficients those of its contacts with the box (MuJoCo's contact
+    priority): the table's sliding friction is then the box–table contact's. The box and table
+    share solref and solimp, so nothing else about the contact changes."""
+    env = unwrap(env)
+    env.sim.model.geom_priority[env.table_geom_id] = max(1, int(env.sim.model.geom_priority[env.box_geom_id]) + 1)
+
+
+# The optimizer searches log (mass, box friction, friction force m·μ_contact): the friction force
+# is what the data pin down, so the mass–friction valley lies along one of its axes.
+_TO_LOG = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 1.0]])
+_FROM_LOG = np.linalg.inv(_TO_LOG)
+
+
 class OnlineIdentifier:
-    """Fits the search env's box mass and box and table friction to what the execution env did.
+    """Fits the search env's box mass, box friction and box–table contact friction to what the
+    execution env did.
 
     Args:
-        evaluator: steps the search env (:class:`~robosuite_push.search.evaluate.SerialEvaluator`).
+        evaluator: steps the search env (:class:`~robosuite_push.search.evaluate.SerialEvaluator`
+            or the parallel one); its table geoms get contact priority (:func:`give_table_priority`).
         nominal: :func:`~robosuite_push.env.execution.read_dynamics` of the search env.
         config: window, schedule and optimizer budget.
         seed: seeds the optimizer.
@@ -85,66 +119,86 @@ class OnlineIdentifier:
 
     def __init__(self, evaluator, nominal: dict[str, Any], config: IdentificationConfig, seed: int) -> None:
         self.evaluator, self.config = evaluator, config
-        self.nominal = np.array([nominal["box_mass"], nominal["box_friction"][0], nominal["table_friction"][0]],
+        self.nominal = np.array([nominal["box_mass"], nominal["box_friction"][0], nominal["contact_friction"]],
                                 dtype=float)
-        self._log = np.zeros(3)  # log factors of (mass, box friction, table friction)
+        self._log = np.zeros(3)  # log factors of (mass, box friction, box–table contact friction)
+        for worker in getattr(evaluator, "workers", [evaluator]):
+            give_table_priority(worker.env)
+        self.apply()  # the table's coefficient now stands for the contact's: nominal, the maximum
         self._steps: deque[tuple[Snapshot, np.ndarray, np.ndarray]] = deque(maxlen=config.window)
         self._rng = np.random.default_rng(seed)
         self._es: cma.CMAEvolutionStrategy | None = None
         self._count = 0
-        self.history: list[tuple[int, float, float]] = []
+        self.history: list[tuple[int, float, float, float]] = []  # (step, mass, box, contact)
 
     @property
     def values(self) -> np.ndarray:
-        """(3,) the estimate: box mass (kg), box and table sliding friction."""
+        """(3,) the estimate: box mass (kg), the box's sliding friction, the box–table contact's."""
         return self.nominal * np.exp(self._log)
 
     def apply(self, log_factors: np.ndarray | None = None) -> None:
         """Write the current (or the given, (3,)) estimate into the search env's model."""
-        mass, box, table = self.nominal * np.exp(self._log if log_factors is None else log_factors)
-        self.evaluator.set_dynamics(float(mass), float(box), float(table))
+        mass, box, contact = self.nominal * np.exp(self._log if log_factors is None else log_factors)
+        self.evaluator.set_dynamics(float(mass), float(box), float(contact))
 
     def record(self, snapshot: Snapshot, action: np.ndarray, observed: np.ndarray) -> None:
-        """Keep an executed step; refit every ``config.every`` steps."""
+        """Keep an executed step; refit every ``config.every`` steps once the window holds
+        ``config.min_moving`` steps in which the box moved."""
         self._steps.append((snapshot, np.array(action), np.array(observed)))
         self._count += 1
-        if self._count % self.config.every == 0 and len(self._steps) >= min(3, self.config.window):
+        if self._count % self.config.every == 0 and self._moving_steps() >= self.config.min_moving:
             self._fit()
             self.history.append((self._count, *map(float, self.values)))
 
+    def _moving_steps(self) -> int:
+        """Steps of the window whose observed box position moved by more than ``config.moving_m``
+        from the step before's (the window's first step is not counted)."""
+        xy = np.array([observed[:2] for _, _, observed in self._steps])
+        return int(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1) > self.config.moving_m))
+
     def _costs(self, candidates: list[np.ndarray]) -> list[float]:
         """Negative log posterior (up to a constant) of each (3,) log-factor vector given the
-        window, the candidates split among the evaluator's workers."""
+        window (Laplace errors on the predicted positions, Gaussian prior on the log-factors),
+        the candidates split among the evaluator's workers."""
         steps, config = list(self._steps), self.config
 
         def cost(worker, log_factors: np.ndarray) -> float:
-            mass, box, table = self.nominal * np.exp(log_factors)
-            worker.set_dynamics(float(mass), float(box), float(table))
+            mass, box, contact = self.nominal * np.exp(log_factors)
+            worker.set_dynamics(float(mass), float(box), float(contact))
             error = 0.0
             for snapshot, action, observed in steps:
-                error += float(np.sum((worker.predict(snapshot, action)[:2] - observed[:2]) ** 2))
-            return error / config.noise_m**2 + float(np.sum((log_factors / config.prior) ** 2))
+                error += float(np.linalg.norm(worker.predict(snapshot, action)[:2] - observed[:2]))
+            return error / config.noise_m + float(np.sum((log_factors / config.prior) ** 2))
 
         return self.evaluator.map(cost, [np.asarray(x, dtype=float) for x in candidates])
 
+    def _new_es(self, sigma: float, popsize: int) -> cma.CMAEvolutionStrategy:
+        b = self.config.log_bound
+        return cma.CMAEvolutionStrategy(_FROM_LOG @ self._log, sigma, {
+            "popsize": popsize, "bounds": [-b, b], "verbose": -9,
+            "tolx": 1e-9, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9,
+            "seed": int(self._rng.integers(1, 2**31 - 1))})
+
     def _fit(self) -> None:
         """A few generations more; the estimate is the best on the current window (costs on
-        other windows are not comparable)."""
+        other windows are not comparable). When the step size has collapsed, the optimizer
+        restarts from the estimate with a doubled population (IPOP-CMA-ES), the evaluations per
+        refit kept: early windows, of a box hardly moving yet, can trap it in a shallow dip."""
+        config = self.config
         if self._es is None:
-            b = self.config.log_bound
-            self._es = cma.CMAEvolutionStrategy(self._log, 0.3, {
-                "popsize": self.config.popsize, "bounds": [-b, b], "verbose": -9,
-                "tolx": 1e-9, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9,
-                "seed": int(self._rng.integers(1, 2**31 - 1))})
+            self._es = self._new_es(0.3, config.popsize)
+        elif self._es.sigma < config.restart_sigma:
+            self._es = self._new_es(config.restart_step, min(2 * self._es.popsize, config.max_popsize))
         es = self._es
         best, best_cost = self._log.copy(), self._costs([self._log])[0]
-        for _ in range(self.config.generations):
-            xs = es.ask()
-            costs = self._costs(xs)
-            es.tell(xs, costs)
+        for _ in range(max(1, round(config.generations * config.popsize / es.popsize))):
+            zs = es.ask()
+            candidates = [_TO_LOG @ z for z in zs]
+            costs = self._costs(candidates)
+            es.tell(zs, costs)
             i = int(np.argmin(costs))
             if costs[i] < best_cost:
-                best, best_cost = np.asarray(xs[i]).copy(), costs[i]
+                best, best_cost = candidates[i].copy(), costs[i]
         self._log = best
         self.apply()
 
@@ -161,10 +215,12 @@ class OnlineIdentifier:
         self._es = state.get("es")
         self.apply()
 
-    def estimate(self) -> dict[str, float]:
-        """The current estimate (SI units), the box–table friction it gives and the friction
-        force, the product that the motion pins down."""
-        return dynamics_summary(*map(float, self.values))
+    def estimate(self) -> dict[str, float | None]:
+        """The current estimate (SI units) and the friction force, the product that the motion
+        pins down; ``table_friction`` is ``None``: only the contact's is identified."""
+        mass, box, contact = map(float, self.values)
+        return {"box_mass": mass, "box_friction": box, "table_friction": None, "contact_friction": contact,
+                "friction_force_n": mass * contact * 9.81}
 
 
 def dynamics_summary(mass: float, box_friction: float, table_friction: float) -> dict[str, float]:
