@@ -54,7 +54,8 @@ class IdentificationConfig:
     generations: CMA-ES generations per refit (at ``popsize``; fewer, for the same number of
         evaluations, once restarts have grown the population).
     popsize: candidates per generation.
-    log_bound: the factors stay within ``[e^-b, e^b]`` of nominal.
+    log_bound: the mass, the box friction and the friction force ``m·μ_contact`` stay within
+        ``[e^-b, e^b]`` of nominal (so the contact's coefficient within ``[e^-2b, e^2b]``).
     prior: standard deviation of the log-factors' Gaussian prior around nominal (``inf``: none).
         Along the mass–friction valley the data barely tell; the prior keeps the estimate near
         nominal there instead of letting it drift to a heavy, slippery box.
@@ -175,6 +176,7 @@ class OnlineIdentifier:
         return self.evaluator.map(cost, [np.asarray(x, dtype=float) for x in candidates])
 
     def _new_es(self, sigma: float, popsize: int) -> cma.CMAEvolutionStrategy:
+        """A CMA-ES in the searched coordinates, centred on the current estimate."""
         b = self.config.log_bound
         return cma.CMAEvolutionStrategy(_FROM_LOG @ self._log, sigma, {
             "popsize": popsize, "bounds": [-b, b], "verbose": -9,
