@@ -207,23 +207,29 @@ def detector_throughput(repeats: int) -> dict:
 
 
 def imitate_wall_time() -> dict:
-    """Wall time of ``scripts/imitate.py`` on the default demo at its default settings."""
+    """Wall time of ``scripts/imitate.py`` on the default demo at its default settings, and of
+    the same with ``--identify``, run one after the other."""
     from robosuite_push.demo.io import read_demo
 
     demo = read_demo(ROOT / "demos" / "default.hdf5")
-    out_dir = Path("/tmp") / f"robosuite_push_bench_{os.getpid()}"
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "imitate.py"), "--out", str(out_dir),
-                           "--force", "--no-progress"], capture_output=True, text=True)
-    wall = time.perf_counter() - start
-    if proc.returncode != 0:
-        raise RuntimeError(f"imitate.py failed: {proc.stderr.strip()[-500:]}")
-    metrics = json.loads((out_dir / "metrics.json").read_text())
+    walls, metrics = {}, {}
+    for name, extra in (("default", []), ("identify", ["--identify"])):
+        out_dir = Path("/tmp") / f"robosuite_push_bench_{os.getpid()}_{name}"
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "imitate.py"), "--out", str(out_dir),
+                               "--force", "--no-progress", *extra], capture_output=True, text=True)
+        walls[name] = time.perf_counter() - start
+        if proc.returncode != 0:
+            raise RuntimeError(f"imitate.py {' '.join(extra)} failed: {proc.stderr.strip()[-500:]}")
+        metrics[name] = json.loads((out_dir / "metrics.json").read_text())
     child_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return {"imitate_default_wall_s": wall, "default_demo_duration_s": demo.duration,
-            "imitate_metrics": {**{k: metrics[k] for k in ("mean_position_error_cm", "mean_yaw_error_deg",
-                                                            "candidate_evaluations") if k in metrics},
-                                **metrics.get("settings", {})},
+    m = metrics["default"]
+    return {"imitate_default_wall_s": walls["default"], "imitate_identify_wall_s": walls["identify"],
+            "identify_simulated_steps": metrics["identify"]["candidate_evaluations"],
+            "default_demo_duration_s": demo.duration,
+            "imitate_metrics": {**{k: m[k] for k in ("mean_position_error_cm", "mean_yaw_error_deg",
+                                                      "candidate_evaluations") if k in m},
+                                **m.get("settings", {})},
             "imitate_peak_rss_mb": child_rss_mb}
 
 
@@ -305,6 +311,10 @@ def main() -> int:
                                    if detect["peer_detector_fps"] else None),
         "decode_fps": detect["decode_fps"],
         "imitate_default_wall_s": imitate.get("imitate_default_wall_s"),
+        "imitate_identify_wall_s": imitate.get("imitate_identify_wall_s"),
+        "identify_to_default_ratio": (imitate["imitate_identify_wall_s"] / imitate["imitate_default_wall_s"]
+                                      if imitate else None),
+        "identify_simulated_steps": imitate.get("identify_simulated_steps"),
         "default_demo_duration_s": imitate.get("default_demo_duration_s"),
         "peak_rss_mb_per_worker": workers["rss_per_worker_mb"],
         "first_worker_rss_mb": workers["rss_first_worker_mb"],
@@ -386,6 +396,9 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 | `imitate.py` on the default demo, default settings, wall time | {fmt(f['imitate_default_wall_s'], '.1f')} s |
 | the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
 | wall time / demo duration | {fmt(ratio, '.2f')} |
+| the same with `--identify`, wall time | {fmt(f['imitate_identify_wall_s'], '.1f')} s |
+| `--identify` / default | {fmt(f['identify_to_default_ratio'], '.2f')}× |
+| control steps simulated in the search envs, default / `--identify` | {fmt(imitate.get('imitate_metrics', {}).get('candidate_evaluations'))} / {fmt(f['identify_simulated_steps'])} |
 | memory one search worker adds (its env, stepper, buffers) | {fmt(f['peak_rss_mb_per_worker'])} MB |
 | memory the evaluator's first worker adds (robosuite already imported) | {fmt(f['first_worker_rss_mb'])} MB |
 | peak RSS of `imitate.py` on the default demo ({imitate.get('imitate_metrics', {}).get('workers', '?')} workers) | {fmt(f['imitate_peak_rss_mb'])} MB |
