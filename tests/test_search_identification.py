@@ -63,7 +63,8 @@ def test_true_values_predict_the_execution_env_exactly(scene, seed, larger):
         identifier.apply(true)
         np.testing.assert_allclose(evaluator.predict(snapshot, action), exe.box_pose, rtol=0, atol=1e-9)
         identifier.apply(np.zeros(3))
-        nominal_off = max(nominal_off, float(np.linalg.norm(evaluator.predict(snapshot, action)[:2] - exe.box_pose[:2])))
+        nominal = evaluator.predict(snapshot, action)
+        nominal_off = max(nominal_off, float(np.linalg.norm(nominal[:2] - exe.box_pose[:2])))
     assert np.linalg.norm(exe.box_pose[:2] - start[:2]) > 0.005  # the box was pushed, not just touched
     assert nominal_off > 1e-5  # and the nominal model does not predict it
 

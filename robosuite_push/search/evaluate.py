@@ -158,7 +158,8 @@ class SerialEvaluator:
 
     def set_dynamics(self, mass: float, box_friction: float, table_friction: float | None = None) -> None:
         """Set the search env's box mass (kg) and the box's and table's sliding friction
-        (``table_friction`` default: the box's)."""
+        (``table_friction`` default: the box's; with the table's contact priority, which
+        identification gives it, this is the box–table contact's coefficient)."""
         from robosuite_push.search.identification import set_box_dynamics
 
         set_box_dynamics(self.env, mass, box_friction, table_friction)

@@ -4,33 +4,33 @@ The search env starts with the nominal scene; the execution env has other, unkno
 After each executed step the identifier keeps ``(snapshot before, action, box pose after)``;
 every ``every`` steps it fits the box's mass and friction so that the search env, restored to
 each kept snapshot and stepped with the executed action, predicts the observed box positions
-best: a few more generations of one CMA-ES on the log-factors that lives for the whole run, so
-that its step size keeps shrinking (the dynamics do not change, only the window does). The
-estimate is written into the search env's model.
+best: a few more generations of one CMA-ES that lives for the whole run, so that its step size
+keeps shrinking (the dynamics do not change, only the window does). The estimate is written into
+the search env's model.
 
 What is fitted. MuJoCo gives a contact the larger of its two geoms' coefficients, so in the
 execution env the box slides on the table with ``max(μ_box, μ_table)`` and the rod pushes it
 with ``max(μ_rod, μ_box)``. Fitting the two geoms' own coefficients couples the two contacts
-through the maximum (and leaves a flat half-space wherever the other coefficient is larger). So the search env's table geom
-is given contact priority, and its coefficient *is* the box–table contact's: the fit's three
-parameters are the box's mass, the box's coefficient (it acts only against the rod) and the
-box–table contact's coefficient, each acting on its own. The table's own coefficient is not
-identified: the motion only ever sees the larger of the pair.
+through the maximum (and leaves a flat half-space wherever the other coefficient is larger). So
+the search env's table geom is given contact priority, and its coefficient *is* the box–table
+contact's: the fit's three parameters are the box's mass, the box's coefficient (it acts only
+against the rod) and the box–table contact's coefficient, each acting on its own. The table's
+own coefficient is not identified: the motion only ever sees the larger of the pair.
 
 The landscape is a needle. A one-step prediction with the true values is exact (the search env
 then *is* the execution env), but at some steps the predicted position jumps (plausibly where a
-contact makes, breaks or sticks within the step): off by 0.5 % in mass or friction, a few steps of a window are already off by
-0.05–0.1 mm while most are still nearly exact; beyond ≈1 % nearly every step is off by about as
-much as the nominal model's (measured on the real straight demo's box). Hence a robust (L1)
-loss over a long window, which keeps the jumping steps from drowning the others; a search in
-log (mass, box friction, friction force ``m·μ``), which puts the mass–friction valley along an
-axis; and the long-lived optimizer, restarted with a larger population when it has shrunk onto
-a dip that is not the needle.
+contact makes, breaks or sticks within the step). In a one-off scan (real straight demo, seed 1,
+a 48-step window): off by 0.5 % in mass or friction, a few steps were already off by 0.05–0.1 mm
+while most were still nearly exact; beyond ≈1 % nearly every step was off by about as much as
+with the nominal model. Hence a robust (L1) loss over a long window, which keeps the jumping
+steps from drowning the others; a search in log (mass, box friction, friction force ``m·μ``),
+which puts the mass–friction valley along an axis; and the long-lived optimizer, restarted with
+a larger population when it has shrunk onto a dip that is not the needle.
 
 Identifiability: while the box slides quasi-statically, what resists the push is the friction
 force ``μ·m·g``; mass alone shows only through acceleration, and the box's own coefficient only
-through the rod's contact, when it is above the rod's. :meth:`OnlineIdentifier.estimate` reports each and the
-product; a Gaussian prior keeps what the data do not tell near nominal.
+through the rod's contact, when it is above the rod's. :meth:`OnlineIdentifier.estimate` reports
+each and the product; a Gaussian prior keeps what the data do not tell near nominal.
 """
 
 from __future__ import annotations
