@@ -153,17 +153,13 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
         runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), baseline_config,
                                    progress=progress)
 
-    from robosuite_push.env.factory import make_env
-
-    model_file = make_env(demo.env_info).sim.model.get_xml()
     metrics = dict(result.metrics)
     metrics.update(method=settings.method, samples=method.samples, seed=settings.seed, demo=str(demo_path),
                    settings=dataclasses.asdict(settings))
     if "baseline" in runs and settings.method != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
-    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)},
-                           model_file)
+    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)})
     write_demo(out / "result.hdf5", executed)
     write_json(out / "metrics.json", metrics)
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,

@@ -38,7 +38,6 @@ def short_target() -> Demo:
 @functools.lru_cache(maxsize=None)
 def short_result(seed: int = 0) -> Demo:
     """An imitation result of :func:`short_target` (approach + 9 pushes), execution seed ``seed``."""
-    from robosuite_push.env.factory import make_env
     from robosuite_push.imitation import ImitationConfig, config_dict, imitate
     from robosuite_push.outputs.result import result_demo
     from robosuite_push.search.methods import PaperSearch
@@ -46,8 +45,7 @@ def short_result(seed: int = 0) -> Demo:
     target = short_target()
     method, config = PaperSearch(samples=3), ImitationConfig(seed=seed)
     result = imitate(target.env_info, target.target_poses, method, config, progress=False)
-    model_file = make_env(target.env_info).sim.model.get_xml()
-    return result_demo(target, result, config_dict(method, config), model_file)
+    return result_demo(target, result, config_dict(method, config))
 
 
 def run_script(name: str, *args) -> subprocess.CompletedProcess:
@@ -116,7 +114,6 @@ def test_a_result_with_a_pusher_friction_replays_with_it():
     import dataclasses
 
     from robosuite_push.demo.playback import replay_actions
-    from robosuite_push.env.factory import make_env
     from robosuite_push.imitation import ImitationConfig, config_dict, imitate
     from robosuite_push.outputs.result import result_demo
     from robosuite_push.run import with_pusher_friction
@@ -125,7 +122,7 @@ def test_a_result_with_a_pusher_friction_replays_with_it():
     target = with_pusher_friction(short_target(), 0.1)
     method, config = PaperSearch(samples=3), ImitationConfig(seed=0)
     result = imitate(target.env_info, target.target_poses, method, config, progress=False)
-    demo = result_demo(target, result, config_dict(method, config), make_env(target.env_info).sim.model.get_xml())
+    demo = result_demo(target, result, config_dict(method, config))
     assert demo.env_info["pusher_friction"] == 0.1
     assert replay_actions(demo).max() <= 1e-6
     # the stored value matters: the same actions with the box's own friction go elsewhere

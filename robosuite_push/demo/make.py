@@ -17,6 +17,7 @@ from robosuite_push.control.ik import hold_action
 from robosuite_push.demo.io import Demo
 from robosuite_push.demo.placement import Placement, check_reachable, place_on_table
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
+from robosuite_push.env.model_xml import model_xml
 from robosuite_push.imitation import dominant_push_axis
 
 
@@ -50,7 +51,7 @@ def demo_from_targets(
         target_poses=np.asarray(poses, dtype=float),
         states=states,
         actions=actions,
-        model_file=env.sim.model.get_xml(),
+        model_file=model_xml(env),
         attrs={"kind": "target", "control_freq": CONTROL_FREQ, **(attrs or {})},
         datasets=dict(datasets or {}),
     )

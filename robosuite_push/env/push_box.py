@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 from robosuite_push.config import FACE_FRAMES, SceneConfig, TagPlacement
 from robosuite_push.env import pusher  # noqa: F401  (registers the PushRod gripper)
 from robosuite_push.env.assets import TAG_MARGIN_RATIO, tag_texture_path
+from robosuite_push.env.model_xml import apply_constants_mass
 
 #: Thickness of a tag's visual plate, metres (it sits on the face, visual only).
 _TAG_THICKNESS = 2e-4
@@ -294,6 +295,14 @@ class PushBox(ManipulationEnv):
             torsional, rolling = geom.get("friction", "1 0.005 0.0001").split()[1:]
             geom.set("friction", f"{mu} {torsional} {rolling}")
             geom.set("priority", "1")
+
+    def _initialize_sim(self, xml_string=None):
+        """robosuite's, then the mass-dependent constants at the masses the MJCF records, if it
+        records any: a result's ``model_file`` then compiles to the execution env's model (see
+        :mod:`robosuite_push.env.model_xml`; ``reset_from_xml_string`` comes through here)."""
+        super()._initialize_sim(xml_string=xml_string)
+        if apply_constants_mass(self.sim.model._model, self.sim.data._data):
+            self.sim.forward()
 
     def _setup_references(self):
         """Indices of the box body, its free joint and the ghost's mocap slot."""

@@ -6,8 +6,10 @@ does::
 
     data                      attrs: total (transitions), env_args (JSON: env_name, env_version,
                                      type = 1 (robomimic's EnvType.ROBOSUITE_TYPE), env_kwargs)
-    data/demo_0 ...           attrs: num_samples, model_file   (only demo groups under data:
-                                     robomimic sorts them by int(name[5:]))
+    data/demo_0 ...           attrs: num_samples, model_file (the run's world, its drawn
+                                     dynamics included: robomimic's reset_to({"model": ...})
+                                     rebuilds it); only demo groups under data: robomimic sorts
+                                     them by int(name[5:])
       actions   (N, 6)        the executed OSC actions
       states    (N, 1+nq+nv)  robosuite's flattened [time, qpos, qvel]; states[k] before actions[k]
       rewards   (N,)          r(s'), the env's reward after action k (shaped: 1 − tanh(10 d))
@@ -30,7 +32,8 @@ Beyond robomimic's keys, each demo keeps what makes it reproducible: ``ghost_pos
 target per step, wxyz), ``target/poses`` and ``target/times``, and attributes ``source_file``,
 ``approach_steps``, ``env_info``, ``execution_dynamics`` (each run's own drawn box mass and
 frictions: robomimic's single ``env_kwargs`` cannot hold them), ``metrics`` and
-``replay_error`` (the actions stepped from ``states[0]`` against the stored states).
+``replay_error`` (the actions stepped from ``states[0]`` against the stored states). The drawn
+dynamics are also in each demo's ``model_file`` (:mod:`robosuite_push.env.model_xml`).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ import numpy as np
 import robosuite
 
 from robosuite_push.demo.io import Demo, read_demo
+from robosuite_push.env.model_xml import execution_model_xml
 from robosuite_push.errors import InputError
 from robosuite_push.outputs.files import atomic_path
 
@@ -266,7 +270,9 @@ def export_dataset(
             grp = data.create_group(name)
             n = len(demo.actions)
             grp.attrs["num_samples"] = n
-            grp.attrs["model_file"] = demo.model_file
+            # the run's own world, drawn dynamics included (also for results written before
+            # model_file carried them): robomimic's reset_to({"model": ...}) replays it exactly
+            grp.attrs["model_file"] = execution_model_xml(demo.env_info, demo.attrs.get("execution_dynamics"))
             grp.attrs["source_file"] = str(path)
             grp.attrs["approach_steps"] = int(demo.attrs.get("approach_steps", 0))
             grp.attrs["replay_error"] = tr["replay_error"]

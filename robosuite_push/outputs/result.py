@@ -26,12 +26,20 @@ def versions() -> dict[str, str]:
     return out
 
 
-def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, Any], model_file: str) -> Demo:
+def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, Any],
+                model_file: str | None = None) -> Demo:
     """The executed run as a robosuite-style demo (see :mod:`robosuite_push.demo.io`).
 
     ``states``/``actions`` cover the approach, the pushes and any re-contacts; the per-push
     datasets have one row per push, push ``i`` being action ``push/action_index[i]``.
+    ``model_file``: by default the MJCF of the execution env's world, drawn dynamics included
+    (:func:`~robosuite_push.env.model_xml.execution_model_xml`), which robosuite's and
+    robomimic's playback replay exactly.
     """
+    if model_file is None:
+        from robosuite_push.env.model_xml import execution_model_xml
+
+        model_file = execution_model_xml(demo.env_info, result.execution_dynamics)
     return Demo(
         env_info=demo.env_info,
         target_times=demo.target_times,
