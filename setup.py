@@ -32,7 +32,9 @@ setup(
         "cma>=3.3",
     ],
     extras_require={
-        "test": ["pytest>=7", "hypothesis>=6", "gymnasium>=1.0"],
+        # robomimic judges the exported datasets in the tests. It needs torch and torchvision:
+        # constraints.txt pins the releases that lie on this project's machines' disk.
+        "test": ["pytest>=7", "hypothesis>=6", "gymnasium>=1.0", "robomimic==0.3.0"],
         "video": ["imageio>=2.30", "imageio-ffmpeg>=0.5"],
         "benchmark": ["pupil-apriltags>=1.0.4"],
         "ray": ["ray>=2.61,<3", "pyyaml>=6"],

@@ -4,11 +4,16 @@ demos, and observations that the env recomputes from the stored states exactly."
 from __future__ import annotations
 
 import json
+import sys
 
 import h5py
 import numpy as np
 import pytest
 import robosuite
+# robomimic's file_utils imports torchvision, whose import crashes the process (SIGSEGV) once an EGL
+# context is current (torchvision 0.29.1, Mesa EGL; measured): import it while collecting, before
+# any test renders.
+import robomimic.utils.file_utils  # noqa: F401
 
 from robosuite_push.demo.io import write_demo
 from robosuite_push.env.execution import apply_dynamics
@@ -194,3 +199,132 @@ def test_script_writes_the_dataset(results, tmp_path):
     with h5py.File(out, "r") as f:
         assert len(f["data"]) == len(SEEDS)
     assert_clean_error(run_script("export_dataset.py", *results, "--out", out), "exists", "--force")
+
+
+# ------------------------------------------------------------------ robomimic 0.3.0 as the judge
+
+@pytest.fixture(scope="module")
+def image_dataset(results, tmp_path_factory):
+    path = tmp_path_factory.mktemp("images") / "images.hdf5"
+    export_dataset(results[:2], path, cameras=("agentview",), image_size=32, valid_ratio=0.5)
+    return path
+
+
+def robomimic_sequence_dataset(path, low_dim: list[str], rgb: list[str] = (), seq_length: int = 10):
+    import robomimic.utils.obs_utils as ObsUtils
+    from robomimic.utils.dataset import SequenceDataset
+
+    ObsUtils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": list(low_dim), "rgb": list(rgb)}})
+    return SequenceDataset(hdf5_path=str(path), obs_keys=tuple(low_dim) + tuple(rgb),
+                           dataset_keys=("actions", "rewards", "dones"), seq_length=seq_length,
+                           pad_seq_length=True, load_next_obs=True, filter_by_attribute="train")
+
+
+def test_robomimic_sequence_dataset_loads_the_low_dim_keys(dataset):
+    with h5py.File(dataset, "r") as f:
+        keys = sorted(f["data/demo_0/obs"].keys())
+        train = [m.decode() for m in f["mask/train"][()]]
+        first = sorted(train, key=lambda m: int(m[5:]))[0]
+        stored = {k: f[f"data/{first}/obs/{k}"][()] for k in keys}
+        stored_next = {k: f[f"data/{first}/next_obs/{k}"][()] for k in keys}
+        actions = f[f"data/{first}/actions"][()]
+        n_train = sum(int(f[f"data/{m}"].attrs["num_samples"]) for m in train)
+    assert len(keys) == 13
+    ds = robomimic_sequence_dataset(dataset, keys)
+    assert len(ds) == n_train  # one sequence per transition of the train split
+    item = ds[0]  # the first demo's first 10 transitions
+    for key in keys:
+        np.testing.assert_allclose(item["obs"][key], stored[key][:10], rtol=1e-6, err_msg=key)
+        np.testing.assert_allclose(item["next_obs"][key], stored_next[key][:10], rtol=1e-6, err_msg=key)
+    np.testing.assert_allclose(item["actions"], actions[:10], rtol=1e-6)
+    assert item["rewards"].shape == (10,) and item["dones"].shape == (10,)
+
+
+def test_robomimic_sequence_dataset_loads_the_image_keys(image_dataset):
+    with h5py.File(image_dataset, "r") as f:
+        train = sorted((m.decode() for m in f["mask/train"][()]), key=lambda m: int(m[5:]))
+        images = f[f"data/{train[0]}/obs/agentview_image"][()]
+    import robomimic.utils.obs_utils as ObsUtils
+
+    ds = robomimic_sequence_dataset(image_dataset, ["box_pos"], ["agentview_image"], seq_length=4)
+    item = ds[0]
+    np.testing.assert_array_equal(item["obs"]["agentview_image"], images[:4])
+    assert images[:4].std() > 0  # a picture, not a blank
+    # what training feeds the network: robomimic's rgb processing, HWC uint8 -> CHW float in [0, 1]
+    processed = ObsUtils.process_obs_dict(item["obs"])["agentview_image"]
+    assert processed.shape == (4, 3, 32, 32)
+    np.testing.assert_allclose(processed, images[:4].transpose(0, 3, 1, 2) / 255.0, atol=1e-6)
+
+
+def test_robomimic_reads_the_env_metadata(dataset, image_dataset):
+    import robomimic.utils.env_utils as EnvUtils
+    import robomimic.utils.file_utils as FileUtils
+
+    for path in (dataset, image_dataset):
+        meta = FileUtils.get_env_metadata_from_dataset(dataset_path=str(path))
+        with h5py.File(path, "r") as f:
+            assert meta == json.loads(f["data"].attrs["env_args"])
+        assert EnvUtils.is_robosuite_env(meta) and meta["env_name"] == "PushBox"
+    assert FileUtils.get_env_metadata_from_dataset(str(image_dataset))["env_kwargs"]["camera_names"] == ["agentview"]
+
+
+@pytest.fixture
+def robomimic_env_utils(monkeypatch):
+    """robomimic's EnvUtils, able to build its robosuite wrapper under robosuite 1.5.
+
+    robomimic 0.3.0's ``envs/env_robosuite.py`` starts with ``import mujoco_py``: the old binding,
+    which robosuite dropped in 1.4 and which cannot be installed here (it compiles against MuJoCo
+    2.1's binaries, fetched apart from any registry). The file's one use of it is
+    ``rollout_exceptions`` (``mujoco_py.builder.MujocoException``), which playback never reaches. A
+    stand-in module for that name, whose exception is the real binding's ``mujoco.FatalError``,
+    lets robomimic's own code run unchanged; robosuite and MuJoCo are the real ones."""
+    import types
+
+    import mujoco
+
+    stand_in = types.ModuleType("mujoco_py")
+    stand_in.builder = types.SimpleNamespace(MujocoException=mujoco.FatalError)
+    monkeypatch.setitem(sys.modules, "mujoco_py", stand_in)
+    monkeypatch.delitem(sys.modules, "robomimic.envs.env_robosuite", raising=False)
+    import robomimic.utils.env_utils as EnvUtils
+
+    return EnvUtils
+
+
+def test_robomimic_playback_replays_every_demo(dataset, robomimic_env_utils, capsys):
+    """robomimic's scripts/playback_dataset.py: env from env_args, reset_to({"states", "model"}),
+    the actions; by states and by actions, and its own playback function reports no divergence."""
+    import robomimic.utils.file_utils as FileUtils
+    import robomimic.utils.obs_utils as ObsUtils
+    from robomimic.scripts.playback_dataset import playback_trajectory_with_env
+
+    ObsUtils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": ["robot0_eef_pos"], "rgb": []}})
+    env_meta = FileUtils.get_env_metadata_from_dataset(dataset_path=str(dataset))
+    env = robomimic_env_utils.create_env_from_metadata(env_meta=env_meta, render=False, render_offscreen=False)
+    assert robomimic_env_utils.is_robosuite_env(env_meta)
+    with h5py.File(dataset, "r") as f:
+        demos = sorted(f["data"].keys(), key=lambda d: int(d[5:]))
+        for ep in demos:
+            states, actions = f[f"data/{ep}/states"][()], f[f"data/{ep}/actions"][()]
+            drawn = json.loads(f[f"data/{ep}"].attrs["execution_dynamics"])["drawn"]
+            initial_state = dict(states=states[0], model=f[f"data/{ep}"].attrs["model_file"])
+            # by states
+            env.reset()
+            env.reset_to(initial_state)
+            assert env.env.sim.model.body_mass[env.env.box_body_id] == drawn["box_mass"]  # this run's world
+            for state in states:
+                env.reset_to({"states": state})
+                np.testing.assert_array_equal(env.get_state()["states"], state)
+            # by actions
+            env.reset()
+            env.reset_to(initial_state)
+            box = slice(1 + env.env.box_qpos_adr, 1 + env.env.box_qpos_adr + 3)
+            for i, action in enumerate(actions):
+                env.step(action)
+                if i < len(actions) - 1:
+                    played = env.get_state()["states"]
+                    assert np.linalg.norm(played[box] - states[i + 1][box]) <= 5e-5, (ep, i)
+                    assert np.abs(played - states[i + 1]).max() <= 1e-4, (ep, i)
+            capsys.readouterr()
+            playback_trajectory_with_env(env=env, initial_state=initial_state, states=states, actions=actions)
+            assert "diverged" not in capsys.readouterr().out, ep
