@@ -1,5 +1,5 @@
 # Two commands on a fresh machine:
-#   make demo   set up .venv and imitate the shipped default demo
+#   make demo   set up .venv and imitate the shipped default demo (and the baseline beside it)
 #   make test   set up .venv and run the test suite
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -22,7 +22,7 @@ $(STAMP): setup.py constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) scripts/imitate.py --force
+	$(PY) scripts/imitate.py --baseline --force
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests

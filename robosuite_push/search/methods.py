@@ -54,11 +54,14 @@ class StepContext:
 
 
 class Method(Protocol):
-    """A search method. ``samples`` is its budget of candidate evaluations per step."""
+    """A search method. ``samples`` is its budget of candidate evaluations per step; ``carried``
+    names the attributes it changes and keeps from one step to the next (a warm start, a
+    calibration), which a checkpoint saves (plain data: numbers, arrays)."""
 
     name: str
     samples: int
     searches: bool  # False: the one candidate is executed without being simulated
+    carried: tuple[str, ...]
 
     def begin(self, ctx: StepContext, rng: np.random.Generator) -> None: ...
 
@@ -136,6 +139,7 @@ class PaperSearch:
     force_cost: float = 0.0
     name: str = "paper"
     searches: ClassVar[bool] = True
+    carried: ClassVar[tuple[str, ...]] = ()
 
     def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
         self._ctx, self._rng, self._asked = ctx, rng, False
@@ -180,6 +184,7 @@ class CEMSearch:
     params: PushParameterization = field(default_factory=PushParameterization)
     name: str = "cem"
     searches: ClassVar[bool] = True
+    carried: ClassVar[tuple[str, ...]] = ("_x_prev",)
 
     def __post_init__(self) -> None:
         self._x_prev = np.array(self.params.start)
@@ -230,6 +235,7 @@ class CMASearch:
     params: PushParameterization = field(default_factory=PushParameterization)
     name: str = "cma"
     searches: ClassVar[bool] = True
+    carried: ClassVar[tuple[str, ...]] = ("_x_prev",)
 
     def __post_init__(self) -> None:
         self._x_prev = np.array(self.params.start)
@@ -285,6 +291,7 @@ class ConstantPush:
     samples: int = 1
     name: str = "baseline"
     searches: ClassVar[bool] = False
+    carried: ClassVar[tuple[str, ...]] = ("f",)
 
     def calibrate(self, open_loop_error: Callable[[float], float], iterations: int = 12) -> float:
         """Set ``f`` by bounded scalar minimisation of ``open_loop_error(f)`` (metres)."""

@@ -1,0 +1,413 @@
+"""A policy that imitates a demo's box trajectory, for a user's own ``env.step`` loop.
+
+    policy = VideoImitationPolicy.from_settings(demo, JobSettings())
+    policy.reset(env)                   # env: a PushBox env built from policy.env_info
+    while not policy.done:
+        obs, reward, done, info = env.step(policy.act(obs))
+
+The env is the world the policy acts in (for :func:`~robosuite_push.imitation.imitate`, the
+dynamics-randomized execution env). The policy keeps *search* envs of its own, with the demo's
+nominal dynamics, and at every push restores them to a complete snapshot of the env's state
+(:mod:`robosuite_push.env.cloning`) to score the candidates: it reads the env directly, so the
+observation handed to :meth:`~VideoImitationPolicy.act` is not used.
+
+The actions, in order (OSC actions (6,): an absolute world-frame end-effector position, metres,
+and an axis-angle orientation, rod down):
+
+1. the approach: rod up, across above the box and down behind the pushed face (box untouched);
+2. per target step ``i`` (:meth:`~VideoImitationPolicy.plan_step`, the per-step decision): with
+   face switching, a re-contact first if the path has left the pushed face's reach (back off,
+   around the box, down behind another face; the demo's clock waits), then one push, searched
+   for the box to reach target ``i + 1`` (report, eq. 2–3). With online identification, each
+   executed push is kept and the search envs' box mass and friction refitted.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from robosuite_push.config import GapConfig, SceneConfig
+from robosuite_push.control.faces import FaceSwitching, choose_face
+from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
+                                       push_action, recontact_waypoints)
+from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
+from robosuite_push.env.execution import read_dynamics
+from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
+from robosuite_push.errors import SimulationFault
+from robosuite_push.search.evaluate import make_evaluator
+from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
+from robosuite_push.search.methods import Method, StepContext
+
+#: A re-contact holds its last goal until the rod is this close to it (m), for at most so many steps.
+_SETTLE_TOL, _SETTLE_MAX = 1e-3, 40
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """How a run imitates a demo.
+
+    Attributes:
+        seed: seeds the search's sampling and the identifier (and, in
+            :func:`~robosuite_push.imitation.imitate`, the execution env's dynamics draw).
+        gap: the sim-to-real gap of the execution env :func:`~robosuite_push.imitation.imitate`
+            builds; ``None`` for none (debugging only). The policy itself acts in whatever env it
+            is given and does not use it.
+        w_l: weight of the orientation term of eq. 3 (metres per unit of ``1 − |q·q*|``;
+            100 makes 1° of yaw cost as much as 3.8 mm).
+        push_axis: signed box axis to push along (``+1`` = +x … ``-2`` = −y); ``None``: the
+            axis closest to the demo's net displacement.
+        horizon: control steps each candidate is scored over (receding horizon; 1 = the report).
+        steer_gain: rad/m. A pushed box corrects a sideways error only by turning first; with a
+            gain ``k`` the orientation targets of the search are turned towards the path by
+            ``atan(k · lateral error)`` (0 = eq. 3 as the report has it). Metrics always use the
+            true targets.
+        w_v: seconds. Adds ``w_v ‖v − v*‖`` to each candidate's cost, ``v`` the box's simulated
+            velocity and ``v*`` the targets' (central differences): a one-step search that sees
+            only positions catches up too hard and overshoots — a pushed box cannot be braked.
+        identification: fit the search env's box mass and friction online; ``None``: off.
+        face_switching: re-contact another face when the path leaves the pushed one's reach
+            (see :mod:`robosuite_push.control.faces`); ``None``: push one face all along.
+        fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
+        workers: search envs evaluating candidates in parallel (same results as 1).
+    """
+
+    seed: int = 0
+    gap: GapConfig | None = field(default_factory=GapConfig)
+    w_l: float = 100.0
+    push_axis: int | None = None
+    horizon: int = 1
+    steer_gain: float = 0.0
+    w_v: float = 0.0
+    identification: IdentificationConfig | None = None
+    face_switching: FaceSwitching | None = None
+    fast: bool = True
+    workers: int = 1
+
+
+@dataclass(frozen=True)
+class ActionInfo:
+    """What the action :meth:`VideoImitationPolicy.act` returned last is for.
+
+    Attributes:
+        kind: ``"approach"``, ``"recontact"`` or ``"push"``.
+        step: the target step it serves: push ``step`` aims at target ``step + 1``; a re-contact
+            comes before push ``step``; the approach before push 0.
+        push_axis: the face pushed (push), or being gone to (re-contact, approach).
+        push: the push chosen (force, contact, direction; world frame, SI); pushes only.
+        cost: its cost in the search env (eq. 3 plus the cost's extra terms, metres); NaN if the
+            method does not search.
+        predicted: (7,) the search env's box pose after the push; NaN if not simulated.
+        nominal_predicted: (7,) the same with the nominal dynamics (identification only, else NaN).
+    """
+
+    kind: str
+    step: int
+    push_axis: int
+    push: Push | None = None
+    cost: float = float("nan")
+    predicted: np.ndarray = field(default_factory=lambda: np.full(7, np.nan))
+    nominal_predicted: np.ndarray = field(default_factory=lambda: np.full(7, np.nan))
+
+
+def dominant_push_axis(target_poses: np.ndarray) -> int:
+    """Signed box axis (``±1`` = ±x, ``±2`` = ±y) closest to the net displacement of the
+    target trajectory, expressed in the box's initial frame."""
+    from scipy.spatial.transform import Rotation
+
+    rot0 = Rotation.from_quat(np.roll(target_poses[0, 3:], -1))
+    d = rot0.inv().apply(target_poses[-1, :3] - target_poses[0, :3])
+    axis = int(np.argmax(np.abs(d[:2])))
+    return int(np.sign(d[axis]) or 1) * (axis + 1)
+
+
+def target_velocities(target_poses: np.ndarray, dt: float) -> np.ndarray:
+    """(T, 3) linear velocities of the targets (T, 7), m/s: central differences, one-sided at
+    the ends; ``dt`` the time between targets, s."""
+    return np.gradient(np.asarray(target_poses, dtype=float)[:, :3], dt, axis=0)
+
+
+def steer_targets(box_pose: np.ndarray, targets: np.ndarray, gain: float) -> np.ndarray:
+    """Targets (H, 7) whose yaw is turned by ``atan(gain · l)`` towards the path, ``l`` the
+    box's signed lateral offset (m) from the first target, measured across its heading."""
+    if gain == 0.0:
+        return targets
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_quat(targets[:, [4, 5, 6, 3]])
+    heading = rot[0].apply([1.0, 0.0, 0.0])
+    left = np.array([-heading[1], heading[0], 0.0])
+    lateral = float((targets[0, :3] - box_pose[:3]) @ left)
+    turn = Rotation.from_euler("z", np.arctan(gain * lateral))
+    out = targets.copy()
+    out[:, [4, 5, 6, 3]] = (turn * rot).as_quat()
+    return out
+
+
+class VideoImitationPolicy:
+    """Imitates a target box trajectory in the env it is reset with (see the module docstring).
+
+    Args:
+        demo: a :class:`~robosuite_push.demo.io.Demo`, the path of a demo file, or the target
+            poses themselves, (T, 7) ``[x, y, z, qw, qx, qy, qz]`` world frame, metres, one per
+            control step (then ``env_info`` is needed).
+        method: proposes candidate pushes per step (:mod:`robosuite_push.search.methods`).
+        config: the search's configuration (its ``gap`` is not the policy's).
+        env_info: the ``robosuite.make`` kwargs of the world to search in (default: the demo's);
+            the env given to :meth:`reset` must have the same model layout.
+
+    A policy runs one episode: make another for the next.
+    """
+
+    def __init__(self, demo: Any, method: Method, config: ImitationConfig = ImitationConfig(),
+                 env_info: dict[str, Any] | None = None) -> None:
+        if isinstance(demo, (str, os.PathLike)):
+            from robosuite_push.demo.io import read_demo
+
+            demo = read_demo(Path(demo))
+        if hasattr(demo, "target_poses"):
+            env_info = env_info or demo.env_info
+            demo = demo.target_poses
+        if env_info is None:
+            raise ValueError("env_info is needed when the targets are given as an array")
+        self.env_info = env_info
+        self.target_poses = np.asarray(demo, dtype=float)
+        self.method, self.config = method, config
+        self.steps = len(self.target_poses) - 1
+        scene = SceneConfig.from_dict(env_info["scene"])
+        self._box_size = scene.box_size
+        self._geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
+        self.start_axis = config.push_axis or dominant_push_axis(self.target_poses)
+        self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
+        self.evaluator = make_evaluator(lambda: StateCloningWrapper(make_env(env_info)), config.workers,
+                                        self._geometry, config.w_l, config.horizon, fast=config.fast, w_v=config.w_v)
+        self.identifier = None
+        if config.identification is not None:
+            self.identifier = OnlineIdentifier(self.evaluator, read_dynamics(self.evaluator.env),
+                                               config.identification, config.seed)
+        self.push_axis = self.start_axis
+        self.last: ActionInfo | None = None
+        self._env = None
+        self._rng = np.random.default_rng(config.seed)
+        self._next_step = 0
+        self._pending = None  # (snapshot before, action) of the push executed last, not yet taken in
+        self._plan: Iterator[np.ndarray] = iter(())
+
+    @classmethod
+    def from_settings(cls, demo: Any, settings=None) -> "VideoImitationPolicy":
+        """A policy configured as ``scripts/imitate.py`` is by its options
+        (:class:`~robosuite_push.run.JobSettings`; default: imitate.py's defaults). With a
+        ``pusher_friction``, :attr:`env_info` holds it: build the env from that."""
+        from robosuite_push.demo.io import Demo, read_demo
+        from robosuite_push.run import JobSettings, with_pusher_friction
+        from robosuite_push.search.methods import make_method
+
+        settings = settings or JobSettings()
+        if isinstance(demo, (str, os.PathLike)):
+            demo = read_demo(Path(demo))
+        if not isinstance(demo, Demo):
+            raise ValueError("from_settings needs a Demo or a demo file")
+        demo = with_pusher_friction(demo, settings.pusher_friction)
+        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+        return cls(demo, method, settings.imitation_config())
+
+    @property
+    def done(self) -> bool:
+        """Whether every push of the demo has been returned."""
+        return self._next_step >= self.steps
+
+    @property
+    def next_step(self) -> int:
+        """The next push to choose (``steps`` when done)."""
+        return self._next_step
+
+    def reset(self, env, state: dict[str, Any] | None = None) -> None:
+        """Start acting in ``env`` (any stack of robosuite wrappers around a PushBox env built
+        from :attr:`env_info`, at its start), or continue where :meth:`state` was taken (``env``
+        then restored to the state it had then)."""
+        if self._env is not None:
+            raise RuntimeError("a VideoImitationPolicy runs one episode; make a new one for the next")
+        env = unwrap(env)
+        if not hasattr(env, "box_pose") or getattr(env, "control_freq", None) != CONTROL_FREQ:
+            raise ValueError(f"the env must be a PushBox env at control_freq={CONTROL_FREQ}")
+        if env.sim.get_state().flatten().size != self.evaluator.env.sim.get_state().flatten().size:
+            raise ValueError("the env's model differs from the policy's env_info (state sizes differ)")
+        self._env = env
+        first = 0
+        if state is not None:
+            first, self.push_axis = int(state["step"]), int(state["push_axis"])
+            self._rng.bit_generator.state = state["rng"]
+            for name, value in state["method"].items():
+                setattr(self.method, name, value)
+            if self.identifier is not None and state["identifier"] is not None:
+                self.identifier.load_state(state["identifier"])
+            self.evaluator.set_counts(int(state["evaluations"]), dict(state["rejected"]))
+        self._next_step = first
+        self._plan = self._actions(first)
+
+    def act(self, obs: Any = None) -> np.ndarray:
+        """The next action (6,) for the env; :attr:`last` says what it is for. ``obs`` is not
+        used (the policy reads the env's full state)."""
+        if self._env is None:
+            raise RuntimeError("reset(env) before act()")
+        self.update()
+        action = next(self._plan, None)
+        if action is None:
+            raise RuntimeError("the demo is done: every push has been returned")
+        return action
+
+    def update(self) -> None:
+        """Take in the outcome of the push executed last (identification keeps it and may refit).
+        :meth:`act` does this itself; call it to do it now (e.g. before :meth:`state`)."""
+        if self._pending is None:
+            return
+        snapshot, action = self._pending
+        self._pending = None
+        if self.identifier is not None:
+            self.identifier.record(snapshot, action, self._env.box_pose)
+
+    def state(self) -> dict[str, Any]:
+        """Plain data to continue from (:meth:`reset` with ``state``), taken after a push has
+        been executed and :meth:`update` d: the next push, the face, the search's random state,
+        what the method carries between steps, the identifier's state and the evaluation counts."""
+        carried = getattr(self.method, "carried", ())
+        return {
+            "step": self._next_step,
+            "push_axis": self.push_axis,
+            "rng": self._rng.bit_generator.state,
+            "method": {name: getattr(self.method, name) for name in carried},
+            "identifier": self.identifier.state() if self.identifier is not None else None,
+            "evaluations": self.evaluator.evaluations,
+            "rejected": dict(self.evaluator.rejected),
+        }
+
+    def close(self) -> None:
+        """Stop the search envs' worker threads."""
+        self.evaluator.close()
+
+    # ------------------------------------------------------------------ the plan
+
+    def _actions(self, first: int) -> Iterator[np.ndarray]:
+        """Every action from push ``first`` on (from the approach if ``first`` is 0)."""
+        if first == 0:
+            yield from self._approach()
+            if hasattr(self.method, "calibrate"):
+                self.method.calibrate(self._open_loop_error(take_snapshot(self._env)))
+        for i in range(first, self.steps):
+            yield from self.plan_step(i)
+
+    def plan_step(self, i: int) -> Iterator[np.ndarray]:
+        """The per-step decision: the actions of target step ``i``, each yielded when the env has
+        executed the one before. With face switching, a re-contact first when the path
+        ``lookahead`` steps ahead has left the pushed face's reach; then the push towards
+        target ``i + 1``."""
+        env, switching = self._env, self.config.face_switching
+        box_pose = env.box_pose
+        if switching is not None:
+            ahead = self.target_poses[min(i + switching.lookahead, self.steps), :2]
+            face = choose_face(box_pose, ahead, self.push_axis, switching)
+            if face != self.push_axis:
+                yield from self._recontact(i, box_pose, face)
+                self.push_axis, box_pose = face, env.box_pose
+        yield self._push(i, box_pose)
+
+    def _approach(self) -> Iterator[np.ndarray]:
+        """Up, across above the box and down behind the pushed face (the ghost at the start)."""
+        env = self._env
+        env.set_target(self.target_poses[0])
+        goals = approach_waypoints(self._eef(), pre_contact(env.box_pose, self.push_axis, self._geometry),
+                                   self._geometry, CONTROL_FREQ)
+        for goal in goals:
+            self.last = ActionInfo("approach", 0, self.push_axis)
+            yield hold_action(goal)
+
+    def _recontact(self, i: int, box_pose: np.ndarray, face: int) -> Iterator[np.ndarray]:
+        """From the pushed face to behind ``face`` (the box untouched, the ghost waiting at
+        target ``i``), then hold until the rod is there (some faces are reached in a slower arm
+        pose) or :data:`_SETTLE_MAX` steps have passed."""
+        _, old_normal, _ = face_frame(box_pose, self.push_axis, self._box_size)
+        end = pre_contact(box_pose, face, self._geometry)
+        self._env.set_target(self.target_poses[i])
+        for goal in recontact_waypoints(self._eef(), old_normal, end, self._geometry, CONTROL_FREQ):
+            self.last = ActionInfo("recontact", i, face)
+            yield hold_action(goal)
+        for _ in range(_SETTLE_MAX):
+            if np.linalg.norm(self._eef() - end) < _SETTLE_TOL:
+                break
+            self.last = ActionInfo("recontact", i, face)
+            yield hold_action(end)
+
+    def _push(self, i: int, box_pose: np.ndarray) -> np.ndarray:
+        """Search push ``i`` from the env's state now: every candidate simulated in a search env
+        restored to it, the best kept (report, eq. 2–3)."""
+        env, method, evaluator, config = self._env, self.method, self.evaluator, self.config
+        targets = self.target_poses
+        env.set_target(targets[i + 1])
+        snapshot = take_snapshot(env)
+        centre, normal, tangent = face_frame(box_pose, self.push_axis, self._box_size)
+        ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
+                          error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
+                          normal=normal, tangent=tangent,
+                          face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]))
+        method.begin(ctx, self._rng)
+        best_push, best_action, best_cost = None, None, np.inf
+        predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
+        while pushes := method.ask():
+            if not method.searches:
+                best_push, best_action = pushes[0], push_action(env, pushes[0], self._geometry)
+                continue
+            aims = steer_targets(box_pose, targets[i + 1: i + 1 + config.horizon], config.steer_gain)
+            costs, actions, outcomes = evaluator.evaluate(snapshot, pushes, aims,
+                                                          self._target_vel[i + 1: i + 1 + config.horizon])
+            costs += np.array([p.penalty for p in pushes])
+            method.tell(pushes, costs)
+            k = int(np.argmin(costs))
+            if costs[k] < best_cost:
+                best_push, best_action, best_cost = pushes[k], actions[k], float(costs[k])
+                predicted = outcomes[k]
+        if best_action is None:
+            raise SimulationFault(f"step {i}: every candidate push faulted in the search env "
+                                  f"({evaluator.rejected})", step=i)
+        if self.identifier is not None:
+            if not method.searches:
+                predicted = evaluator.predict(snapshot, best_action)
+            self.identifier.apply(np.zeros(3))
+            nominal_predicted = evaluator.predict(snapshot, best_action)
+            self.identifier.apply()
+        self._pending = (snapshot, best_action)
+        self._next_step = i + 1
+        self.last = ActionInfo("push", i, self.push_axis, push=best_push,
+                               cost=best_cost if method.searches else float("nan"),
+                               predicted=predicted, nominal_predicted=nominal_predicted)
+        return best_action
+
+    # ------------------------------------------------------------------ helpers
+
+    def _eef(self) -> np.ndarray:
+        """(3,) the end-effector site's world position, metres."""
+        env = self._env
+        return np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+
+    def _open_loop_error(self, snapshot) -> Callable[[float], float]:
+        """``f ↦`` mean position error (m) of pushing the face centre with ``f`` for the whole run,
+        open loop, in the search env from ``snapshot`` (calibrates the constant-push baseline)."""
+        evaluator, axis = self.evaluator, self.push_axis
+
+        def error(f: float) -> float:
+            evaluator.restore(snapshot)
+            pose, errors = evaluator.env.box_pose, []
+            for target in self.target_poses[1:]:
+                centre, normal, _ = face_frame(pose, axis, self._box_size)
+                pose = evaluator.step(push_action(evaluator.env, Push(f, centre, normal), evaluator.geometry))
+                errors.append(np.linalg.norm(pose[:3] - target[:3]))
+            return float(np.mean(errors))
+
+        return error
+
+
+__all__ = ["ActionInfo", "ImitationConfig", "VideoImitationPolicy", "dominant_push_axis", "steer_targets",
+           "target_velocities"]

@@ -1,0 +1,82 @@
+"""VideoImitationPolicy in a user's own loop: the README's example runs as printed, the policy
+driven by hand makes exactly imitate()'s run (one decision path), and it refuses what it cannot use."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+
+import numpy as np
+import pytest
+
+from robosuite_push.demo.io import read_demo
+from robosuite_push.env.execution import make_execution_env
+from robosuite_push.env.factory import make_env
+from robosuite_push.imitation import ImitationConfig, imitate
+from robosuite_push.policy import VideoImitationPolicy
+from robosuite_push.search.identification import IdentificationConfig
+from robosuite_push.search.methods import PaperSearch
+from tests.conftest import DEFAULT_DEMO, ROOT
+
+
+def readme_example() -> str:
+    """The Python block between the README's ``<!-- policy example -->`` markers."""
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- policy example -->\s*```python\n(.*?)```\s*<!-- end policy example -->", text, re.S)
+    assert block, "README.md: no policy example between the markers"
+    return block.group(1)
+
+
+def test_the_readme_example_runs(monkeypatch):
+    code = readme_example()
+    assert len(code.strip().splitlines()) <= 15
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "README.md (policy example)", "exec"), namespace)
+    env, policy = namespace["env"], namespace["policy"]
+    assert policy.done and "cm from the last target" in out.getvalue()
+    assert env.target_distance() < 0.01  # the box, 20 % heavier than the search thinks, within 1 cm
+
+
+@pytest.mark.parametrize("identification", [None, IdentificationConfig(window=4, every=4, generations=2)],
+                         ids=["search", "search-and-identification"])
+def test_a_plain_loop_makes_imitates_run(identification):
+    demo = read_demo(DEFAULT_DEMO)
+    info, targets = demo.env_info, demo.target_poses[:25]
+    config = ImitationConfig(seed=2, w_v=0.05, identification=identification)
+    reference = imitate(info, targets, PaperSearch(samples=6), config, progress=False)
+
+    env, _ = make_execution_env(info, config.gap, config.seed)  # the user's env: the "real" world
+    policy = VideoImitationPolicy(targets, PaperSearch(samples=6), config, env_info=info)
+    policy.reset(env)
+    states, actions, kinds = [], [], []
+    obs = None
+    while not policy.done:
+        action = policy.act(obs)
+        states.append(env.sim.get_state().flatten())
+        actions.append(action)
+        kinds.append(policy.last.kind)
+        obs, reward, done, _ = env.step(action)
+    policy.close()
+    np.testing.assert_array_equal(np.array(actions), reference.actions)
+    np.testing.assert_array_equal(np.array(states), reference.states)
+    assert kinds.count("approach") == reference.approach_steps and kinds.count("push") == len(targets) - 1
+    with pytest.raises(RuntimeError, match="done"):
+        policy.act(obs)
+
+
+def test_what_the_policy_refuses():
+    demo = read_demo(DEFAULT_DEMO)
+    policy = VideoImitationPolicy(demo, PaperSearch(samples=2))
+    with pytest.raises(RuntimeError, match="reset"):
+        policy.act()
+    with pytest.raises(ValueError, match="control_freq"):
+        policy.reset(make_env(demo.env_info, control_freq=10))
+    policy.reset(make_env(demo.env_info))
+    with pytest.raises(RuntimeError, match="one episode"):
+        policy.reset(make_env(demo.env_info))
+    with pytest.raises(ValueError, match="env_info"):
+        VideoImitationPolicy(demo.target_poses, PaperSearch(samples=2))
