@@ -7,7 +7,7 @@ gets ``result.hdf5``, ``metrics.json`` and ``trajectory.png``, each written whol
 
 - A job is finished iff its folder holds all three files; :func:`run_batch` skips finished jobs,
   so a batch that was stopped (or had failures) is resumed by running it again. A job that was
-  stopped part-way continues from the ``checkpoint.pkl`` that ``run_job`` left in its folder.
+  stopped part-way continues from the ``checkpoint.h5`` that ``run_job`` left in its folder.
 - One job's failure (an exception, or its worker process dying) is reported with its error and
   neither stops nor loses the others.
 - Jobs run in Ray actors (:class:`JobRunner`), a few per node: each actor is one long-lived
@@ -357,7 +357,7 @@ class JobRunner:
     def run(self, demo: str, settings: JobSettings, out: str, resume: bool = True) -> dict[str, Any]:
         """Run one job into ``out`` (overwriting a partial result); never raises.
 
-        With ``resume``, a job that was stopped part-way (its ``checkpoint.pkl`` left in ``out``)
+        With ``resume``, a job that was stopped part-way (its ``checkpoint.h5`` left in ``out``)
         continues from where it was, with the result an uninterrupted run gives.
         """
         from robosuite_push.run import run_job

@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import pickle
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -38,12 +37,12 @@ import numpy as np
 from tqdm import tqdm
 
 from robosuite_push.config import SceneConfig
-from robosuite_push.env.cloning import Snapshot
+from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tree
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import unwrap
 from robosuite_push.errors import InputError, SimulationFault
 from robosuite_push.metrics import summary
-from robosuite_push.outputs.files import atomic_path
+from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
 from robosuite_push.policy import (ImitationConfig, VideoImitationPolicy, dominant_push_axis, steer_targets,
                                    target_velocities)
 from robosuite_push.search.evaluate import fault
@@ -125,14 +124,19 @@ def _method_state(method: Method) -> dict[str, Any]:
 
 
 def load_checkpoint(path: Path) -> _Progress:
-    """Read a checkpoint written by :func:`imitate` (raises InputError if unreadable)."""
+    """Read a checkpoint written by :func:`imitate` (raises InputError if unreadable). The file
+    is plain data (:mod:`robosuite_push.outputs.checkpoint`): reading it runs no code from it."""
+    tree = read_checkpoint(path)
     try:
-        with open(path, "rb") as f:
-            progress = pickle.load(f)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
-        raise InputError(f"{path}: unreadable checkpoint ({err.__class__.__name__})") from None
-    if not isinstance(progress, _Progress):
-        raise InputError(f"{path}: not a robosuite_push checkpoint")
+        names = [f.name for f in dataclasses.fields(_Progress)]
+        if not isinstance(tree, dict) or sorted(tree) != sorted(names):
+            raise ValueError("fields")
+        progress = _Progress(**tree)
+        progress.snapshot = snapshot_from_tree(progress.snapshot)
+        if not isinstance(progress.fingerprint, str) or not isinstance(progress.step, int):
+            raise ValueError("fields")
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: not a robosuite_push checkpoint of imitate()") from None
     return progress
 
 
@@ -255,10 +259,9 @@ def imitate(
 
 
 def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
-    saved = dataclasses.replace(run, elapsed=run.elapsed + elapsed_here)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            pickle.dump(saved, f, protocol=pickle.HIGHEST_PROTOCOL)
+    tree = {f.name: getattr(run, f.name) for f in dataclasses.fields(_Progress)}
+    tree.update(snapshot=snapshot_tree(run.snapshot), elapsed=run.elapsed + elapsed_here)
+    write_checkpoint(path, tree)
 
 
 def _identification_report(identifier: OnlineIdentifier, dynamics: dict[str, Any], predicted: np.ndarray,

@@ -25,8 +25,9 @@ from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import METHODS, ConstantPush, make_method
 
 OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
-#: Progress of a running job, in its folder (removed when the outputs are written).
-CHECKPOINT = "checkpoint.pkl"
+#: Progress of a running job, in its folder (removed when the outputs are written): plain data in
+#: HDF5 (:mod:`robosuite_push.outputs.checkpoint`), never pickle.
+CHECKPOINT = "checkpoint.h5"
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
             source_video: str | Path | None = None) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
     """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
 
-    While it runs, ``out/checkpoint.pkl`` holds its progress after every executed push (and is
+    While it runs, ``out/checkpoint.h5`` holds its progress after every executed push (and is
     left there if the run is interrupted or faults); ``resume=True`` continues from it.
     ``video=True`` also renders ``out/run.mp4`` (green box, red target; beside ``source_video``,
     by default the demo's own video if it lies next to the demo file) and a still, ``run_frame.png``.

@@ -173,7 +173,7 @@ def inputs(tmp_path_factory) -> Path:
     (folder / "dir.mp4").mkdir()  # a folder with a video's name
     (folder / "folder.hdf5").mkdir()  # a folder with a demo's name
     (folder / "bad_checkpoint").mkdir()
-    (folder / "bad_checkpoint" / "checkpoint.pkl").write_bytes(b"not a pickle")
+    (folder / "bad_checkpoint" / "checkpoint.h5").write_bytes(b"not a checkpoint")
     (folder / "curves").mkdir()  # make_curve_demos.py: the second of its two demos exists
     (folder / "curves" / "arc90.hdf5").write_bytes(b"existing")
     return folder
@@ -251,7 +251,7 @@ CASES = [
          "{root}/demos/default.mp4 " + IM, "--source-video"),
     case(IMITATE, "out-holds-results", "--out {i}/done --no-progress", "done", "already holds results"),
     case(IMITATE, "resume-bad-checkpoint", "--out {i}/bad_checkpoint --resume --no-progress",
-         "checkpoint.pkl", "checkpoint"),
+         "checkpoint.h5", "checkpoint"),
     # --- video_to_demo.py: the video
     case(V2D, "video-missing", "{i}/nope.mp4 " + VIDEO_ARGS, "nope.mp4", "not found"),
     case(V2D, "video-empty", "{i}/empty.mp4 " + VIDEO_ARGS, "empty.mp4"),

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from robosuite_push.demo.io import read_demo, write_demo
+from robosuite_push.run import CHECKPOINT
 from tests.conftest import DEFAULT_DEMO, ROOT
 
 
@@ -44,7 +45,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra, 
     out = tmp_path / "interrupted"
     proc = subprocess.Popen(imitate_cmd(short_demo, out, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / CHECKPOINT
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:
         if checkpoint.exists():
@@ -82,7 +83,7 @@ def test_resume_refuses_another_configuration(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen(imitate_cmd(DEFAULT_DEMO, out, "--samples", "30"), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    checkpoint = out / "checkpoint.pkl"
+    checkpoint = out / CHECKPOINT
     deadline = time.time() + 300
     while proc.poll() is None and time.time() < deadline:
         try:

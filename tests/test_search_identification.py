@@ -85,3 +85,20 @@ def test_identification_finds_the_box_and_predicts_better(identified_run):
     assert est["table_friction"] is None  # only the box–table contact's coefficient is seen
     second = ident["prediction_error_mm"]["second_half"]
     assert second * 3 <= ident["nominal_prediction_error_mm"]["second_half"]
+
+
+def test_recorded_es_rebuilds_exactly_and_leaves_the_global_random_state_alone():
+    """The identifier's optimizer, rebuilt from its plain-data record, asks what the original
+    asks next; neither draws from (nor reseeds) numpy's global random state."""
+    from robosuite_push.search.identification import RecordedES
+
+    np.random.seed(123)
+    before = np.random.get_state()[1].copy()
+    es = RecordedES(np.zeros(3), 0.3, 8, seed=42, bound=1.0)
+    for _ in range(5):
+        zs = es.ask()
+        es.tell(zs, [float(np.sum(np.square(z - 0.2))) for z in zs])
+    again = RecordedES.from_state(es.state())
+    np.testing.assert_array_equal(np.array(again.ask()), np.array(es.ask()))
+    assert again.sigma == es.sigma
+    np.testing.assert_array_equal(np.random.get_state()[1], before)

@@ -5,17 +5,20 @@ exactly: it misses MuJoCo's warm-start accelerations, actuator controls and moca
 controllers' goals and nullspace target, the robots' action/torque histories, the env's step
 counter and the observables' sampling state (DESIGN.md measured centimetres of divergence). A
 :class:`Snapshot` holds all of them; restoring one and stepping the same actions reproduces the
-same states bit for bit.
+same states bit for bit. A snapshot is plain data (arrays, numbers, dicts, tuples), so a
+checkpoint can store it without pickle (:func:`snapshot_tree`, :func:`snapshot_from_tree`).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
+from robosuite.utils.buffers import Buffer
 from robosuite.wrappers import Wrapper
 
 from robosuite_push.env.factory import unwrap
@@ -38,7 +41,8 @@ class Snapshot:
     Attributes:
         physics: (mj_stateSize(mjSTATE_INTEGRATION),) MuJoCo's integration state.
         controllers: one dict of state attributes per part controller, in robot order.
-        robots: one dict of history buffers per robot.
+        robots: one dict per robot: each history buffer's attributes (robosuite's ``DeltaBuffer``
+            and ``RingBuffer``; a dict of them per arm where the robot keeps one per arm).
         env: the env's step counter, time, done flag and observation cache.
         observables: each observable's sampling state, by name.
     """
@@ -52,6 +56,30 @@ class Snapshot:
 
 def _is_state_value(value: Any) -> bool:
     return value is None or isinstance(value, (np.ndarray, np.generic, bool, int, float))
+
+
+def _buffer_state(value: Any) -> Any:
+    """A robot history buffer (or a dict of them, per arm) as plain data: its attributes."""
+    if isinstance(value, Buffer):
+        return {k: copy.deepcopy(v) for k, v in vars(value).items()}
+    if isinstance(value, dict):
+        return {k: _buffer_state(v) for k, v in value.items()}
+    return copy.deepcopy(value)
+
+
+def _restore_buffer(owner: Any, name: str, state: Any) -> None:
+    """Put :func:`_buffer_state`'s ``state`` back into ``owner``'s live ``name`` (attribute or key)."""
+    live = owner[name] if isinstance(owner, dict) else getattr(owner, name)
+    if isinstance(live, Buffer):
+        for k, v in state.items():
+            setattr(live, k, copy.deepcopy(v))
+    elif isinstance(live, dict):
+        for k, v in state.items():
+            _restore_buffer(live, k, v)
+    elif isinstance(owner, dict):
+        owner[name] = copy.deepcopy(state)
+    else:
+        setattr(owner, name, copy.deepcopy(state))
 
 
 def _part_controllers(env) -> list[Any]:
@@ -69,7 +97,7 @@ def take_snapshot(env) -> Snapshot:
         {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in vars(c).items() if _is_state_value(v)}
         for c in _part_controllers(env)
     )
-    robots = tuple({k: copy.deepcopy(getattr(r, k)) for k in _ROBOT_STATE if hasattr(r, k)} for r in env.robots)
+    robots = tuple({k: _buffer_state(getattr(r, k)) for k in _ROBOT_STATE if hasattr(r, k)} for r in env.robots)
     env_state = {
         "timestep": env.timestep,
         "cur_time": env.cur_time,
@@ -95,7 +123,7 @@ def restore_snapshot(env, snapshot: Snapshot) -> None:
             setattr(controller, k, v.copy() if isinstance(v, np.ndarray) else v)
     for robot, state in zip(env.robots, snapshot.robots):
         for k, v in state.items():
-            setattr(robot, k, copy.deepcopy(v))
+            _restore_buffer(robot, k, v)
     env.timestep = snapshot.env["timestep"]
     env.cur_time = snapshot.env["cur_time"]
     env.done = snapshot.env["done"]
@@ -104,6 +132,22 @@ def restore_snapshot(env, snapshot: Snapshot) -> None:
         obs = env._observables[name]
         for a, v in zip(_OBSERVABLE_STATE, values):
             setattr(obs, a, copy.copy(v))
+
+
+def snapshot_tree(snapshot: Snapshot) -> dict[str, Any]:
+    """``snapshot`` as a dict of its fields (plain data, for checkpoint files)."""
+    return {f.name: getattr(snapshot, f.name) for f in dataclasses.fields(Snapshot)}
+
+
+def snapshot_from_tree(tree: dict[str, Any]) -> Snapshot:
+    """The :class:`Snapshot` of :func:`snapshot_tree`'s dict (raises ValueError if it is not one)."""
+    names = [f.name for f in dataclasses.fields(Snapshot)]
+    if not isinstance(tree, dict) or sorted(tree) != sorted(names):
+        raise ValueError("not a snapshot")
+    physics = tree["physics"]
+    if not isinstance(physics, np.ndarray) or physics.dtype != np.float64 or physics.ndim != 1:
+        raise ValueError("not a snapshot")
+    return Snapshot(**tree)
 
 
 class StateCloningWrapper(Wrapper):

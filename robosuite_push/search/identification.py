@@ -42,7 +42,7 @@ from typing import Any
 import cma
 import numpy as np
 
-from robosuite_push.env.cloning import Snapshot
+from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tree
 from robosuite_push.env.factory import unwrap
 
 
@@ -108,6 +108,57 @@ _TO_LOG = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 1.0]])
 _FROM_LOG = np.linalg.inv(_TO_LOG)
 
 
+class RecordedES:
+    """A CMA-ES (``cma.CMAEvolutionStrategy``) with randomness of its own, kept as the record that
+    rebuilds it exactly: start, step size, population, seed and the costs told, per generation.
+
+    ``cma`` draws its samples from numpy's *global* random state unless given a ``randn``; this
+    one draws from a ``RandomState(seed)``: the very numbers cma's own ``seed`` option would draw
+    from the global state, without touching it (so nothing else that uses the global state, a
+    user's loop or another ES, changes this one's samples). Rebuilding replays the asks and tells.
+
+    Args:
+        x0: (3,) start, searched coordinates; sigma: initial step size; popsize: candidates per
+        generation; seed: seeds its random state; bound: the coordinates stay within ``±bound``.
+    """
+
+    def __init__(self, x0: np.ndarray, sigma: float, popsize: int, seed: int, bound: float) -> None:
+        self.x0, self.sigma0, self.popsize0, self.seed, self.bound = np.array(x0, dtype=float), sigma, popsize, seed, bound
+        self.told: list[np.ndarray] = []
+        self.es = cma.CMAEvolutionStrategy(self.x0, sigma, {
+            "popsize": popsize, "bounds": [-bound, bound], "verbose": -9,
+            "tolx": 1e-9, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9,
+            "seed": np.nan, "randn": np.random.RandomState(seed).randn})
+
+    @property
+    def sigma(self) -> float:
+        return self.es.sigma
+
+    @property
+    def popsize(self) -> int:
+        return self.es.popsize
+
+    def ask(self) -> list[np.ndarray]:
+        return self.es.ask()
+
+    def tell(self, zs: list[np.ndarray], costs: list[float]) -> None:
+        self.es.tell(zs, list(costs))
+        self.told.append(np.array(costs, dtype=float))
+
+    def state(self) -> dict[str, Any]:
+        """Plain data that :meth:`from_state` rebuilds this ES from."""
+        return {"x0": self.x0.copy(), "sigma": float(self.sigma0), "popsize": int(self.popsize0),
+                "seed": int(self.seed), "bound": float(self.bound), "told": [c.copy() for c in self.told]}
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> "RecordedES":
+        es = cls(np.asarray(state["x0"], dtype=float), float(state["sigma"]), int(state["popsize"]),
+                 int(state["seed"]), float(state["bound"]))
+        for costs in state["told"]:
+            es.tell(es.ask(), [float(c) for c in costs])
+        return es
+
+
 class OnlineIdentifier:
     """Fits the search env's box mass, box friction and box–table contact friction to what the
     execution env did.
@@ -130,7 +181,7 @@ class OnlineIdentifier:
         self.apply()  # the table's coefficient now stands for the contact's: nominal, the maximum
         self._steps: deque[tuple[Snapshot, np.ndarray, np.ndarray]] = deque(maxlen=config.window)
         self._rng = np.random.default_rng(seed)
-        self._es: cma.CMAEvolutionStrategy | None = None
+        self._es: RecordedES | None = None
         self._count = 0
         self.history: list[tuple[int, float, float, float]] = []  # (step, mass, box, contact)
 
@@ -175,13 +226,10 @@ class OnlineIdentifier:
 
         return self.evaluator.map(cost, [np.asarray(x, dtype=float) for x in candidates])
 
-    def _new_es(self, sigma: float, popsize: int) -> cma.CMAEvolutionStrategy:
+    def _new_es(self, sigma: float, popsize: int) -> RecordedES:
         """A CMA-ES in the searched coordinates, centred on the current estimate."""
-        b = self.config.log_bound
-        return cma.CMAEvolutionStrategy(_FROM_LOG @ self._log, sigma, {
-            "popsize": popsize, "bounds": [-b, b], "verbose": -9,
-            "tolx": 1e-9, "tolfun": 0.0, "tolfunhist": 0.0, "tolstagnation": 10**9,
-            "seed": int(self._rng.integers(1, 2**31 - 1))})
+        return RecordedES(_FROM_LOG @ self._log, sigma, popsize, int(self._rng.integers(1, 2**31 - 1)),
+                          self.config.log_bound)
 
     def _fit(self) -> None:
         """A few generations more; the estimate is the best on the current window (costs on
@@ -207,16 +255,21 @@ class OnlineIdentifier:
         self.apply()
 
     def state(self) -> dict[str, Any]:
-        """What a checkpoint keeps of the identifier."""
-        return {"log": self._log.copy(), "steps": list(self._steps), "count": self._count,
-                "history": list(self.history), "rng": self._rng, "es": self._es}
+        """What a checkpoint keeps of the identifier, as plain data: the estimate, the window,
+        the counts, the random state and the optimizer's record (:meth:`RecordedES.state`)."""
+        return {"log": self._log.copy(), "count": self._count,
+                "steps": [(snapshot_tree(snapshot), action, observed) for snapshot, action, observed in self._steps],
+                "history": [tuple(h) for h in self.history], "rng": self._rng.bit_generator.state,
+                "es": self._es.state() if self._es is not None else None}
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state` (and write the estimate into the search env)."""
-        self._log = np.array(state["log"])
-        self._steps = deque(state["steps"], maxlen=self.config.window)
-        self._count, self.history, self._rng = state["count"], list(state["history"]), state["rng"]
-        self._es = state.get("es")
+        self._log = np.array(state["log"], dtype=float)
+        self._steps = deque(((snapshot_from_tree(snapshot), np.array(action), np.array(observed))
+                             for snapshot, action, observed in state["steps"]), maxlen=self.config.window)
+        self._count, self.history = int(state["count"]), [tuple(h) for h in state["history"]]
+        self._rng.bit_generator.state = state["rng"]
+        self._es = RecordedES.from_state(state["es"]) if state["es"] is not None else None
         self.apply()
 
     def estimate(self) -> dict[str, float | None]:

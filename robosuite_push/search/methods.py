@@ -245,8 +245,9 @@ class CMASearch:
         self._left = self.samples
         self._es = cma.CMAEvolutionStrategy(
             self._x_prev, self.sigma0,
-            {"popsize": self.popsize, "bounds": [-1.0, 1.0], "verbose": -9,
-             "seed": int(rng.integers(1, 2**31 - 1)), "CMA_stds": None},
+            # its own random state, seeded from rng (cma's "seed" would seed numpy's global one)
+            {"popsize": self.popsize, "bounds": [-1.0, 1.0], "verbose": -9, "seed": np.nan,
+             "randn": np.random.RandomState(int(rng.integers(1, 2**31 - 1))).randn, "CMA_stds": None},
         )
         self._best_x, self._best_cost, self._first = self._x_prev.copy(), np.inf, True
 
