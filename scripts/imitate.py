@@ -4,9 +4,12 @@ dynamics-randomized one, step by step.
 
     python scripts/imitate.py                      # the shipped default demo, --method paper
     python scripts/imitate.py --demo D.hdf5 --method baseline --seed 3 --out out/run
+    python scripts/imitate.py --from-video V.mp4 --camera C.json [--scene S.json] [--layout L.json]
 
 Writes DIR/result.hdf5 (replayable robosuite-style demo of the executed run), DIR/metrics.json
-and DIR/trajectory.png; with --video also DIR/run.mp4 and DIR/run_frame.png.
+and DIR/trajectory.png; with --video also DIR/run.mp4 and DIR/run_frame.png. With --from-video
+the video becomes a demo first (as scripts/video_to_demo.py makes it, with the same options),
+written to DIR/demo.hdf5, and that demo is imitated.
 """
 
 from __future__ import annotations
@@ -22,14 +25,39 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, default_workers, positive_int, run, was_interrupted  # noqa: E402
+from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
+#: The demo --from-video makes, in the output folder.
+FROM_VIDEO_DEMO = "demo.hdf5"
 METHODS = ("paper", "cem", "cma", "baseline")
+
+
+def demo_from_video_into(out: Path, args) -> Path:
+    """The video stage (video_to_demo.py's, same options), its demo written to ``out/demo.hdf5``
+    (the folder made only once the demo is made; nothing written on a bad input)."""
+    from robosuite_push.demo.io import write_demo
+    from robosuite_push.errors import InputError
+    from robosuite_push.run import check_output
+
+    check_output(out, args.force or args.resume)
+    path = out / FROM_VIDEO_DEMO
+    if path.exists() and not (args.force or args.resume):
+        raise InputError(f"{path}: exists (use --force to overwrite)")
+    made = video_demo(args.from_video, args, "imitate.py")
+    for note in made.notes:
+        print(note, file=sys.stderr)
+    out.mkdir(exist_ok=True)
+    write_demo(path, made.demo)
+    print(made.summary(path))
+    return path
 
 
 def main() -> int:
     parser = ArgumentParser(prog="imitate.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--demo", default=str(DEFAULT_DEMO), help="demo file (default: demos/default.hdf5)")
+    parser.add_argument("--demo", help="demo file (default: demos/default.hdf5)")
+    parser.add_argument("--from-video", metavar="VIDEO",
+                        help="make the demo from this video first (needs --camera; see video_to_demo.py)")
     parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
     parser.add_argument("--samples", type=positive_int, default=100, help="candidate evaluations per step (100)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="control steps each candidate is scored over (1)")
@@ -57,9 +85,17 @@ def main() -> int:
     parser.add_argument("--source-video", default=None, help="the demo's video, shown beside the run (default: "
                         "the file the demo names, if it lies next to the demo)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    video_options = parser.add_argument_group("making the demo from a video (with --from-video)")
+    add_video_options(video_options, camera_required=False)
     args = parser.parse_args()
     if args.source_video and not args.video:
         parser.error("--source-video: only with --video")
+    if args.from_video is None and given_video_options(args):
+        parser.error(f"{given_video_options(args)[0]}: only with --from-video")
+    if args.from_video is not None and args.demo is not None:
+        parser.error("--demo and --from-video: give one")
+    if args.from_video is not None and args.camera is None:
+        parser.error("--from-video needs --camera")
 
     from robosuite_push.imitation import SimulationFault
     from robosuite_push.run import CHECKPOINT, JobSettings, run_job
@@ -68,13 +104,17 @@ def main() -> int:
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
-    demo_path = Path(args.demo)
-    out = Path(args.out) if args.out else ROOT / "out" / f"{demo_path.stem}_{args.method}_s{args.seed}"
+    source = Path(args.from_video or args.demo or DEFAULT_DEMO)
+    out = Path(args.out) if args.out else ROOT / "out" / f"{source.stem}_{args.method}_s{args.seed}"
     if not args.out:
         out.parent.mkdir(exist_ok=True)
+    demo_path, source_video = source, args.source_video
+    if args.from_video is not None:
+        demo_path = demo_from_video_into(out, args)
+        source_video = source_video or args.from_video
     try:
         metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
-                                resume=args.resume, video=args.video, source_video=args.source_video)
+                                resume=args.resume, video=args.video, source_video=source_video)
     except (KeyboardInterrupt, SystemError) as err:
         if not was_interrupted(err):
             raise
