@@ -108,18 +108,20 @@ def with_pusher_friction(demo: Demo, mu: float | None) -> Demo:
 
 
 def check_demo_reachable(demo, source: str) -> None:
-    """Raise :class:`InputError` if the demo's target leaves the table or the Panda's reach."""
+    """Raise :class:`InputError` if the demo's target leaves the table or the Panda's reach, or
+    its box starts where the robot's start pose would touch it."""
     import numpy as np
 
     from robosuite_push.config import SceneConfig
-    from robosuite_push.demo.placement import check_reachable
+    from robosuite_push.control.faces import dominant_push_axis
+    from robosuite_push.demo.placement import RobotStart, check_clear_start, check_reachable
     from robosuite_push.env.factory import make_env
-    from robosuite_push.imitation import dominant_push_axis
 
     scene = SceneConfig.from_dict(demo.env_info["scene"], source=source)
     env = make_env(demo.env_info)
-    base_xy = np.array(env.sim.data.body_xpos[env.sim.model.body_name2id("robot0_base")][:2])
-    check_reachable(demo.target_poses, scene, dominant_push_axis(demo.target_poses), base_xy, source)
+    robot = RobotStart.of_env(env)
+    check_reachable(demo.target_poses, scene, dominant_push_axis(demo.target_poses), np.array(robot.base_xy), source)
+    check_clear_start(env.box_pose, scene, robot, source)
 
 
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,

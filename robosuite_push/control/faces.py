@@ -4,7 +4,7 @@ A rod on one face can move the box only within a cone about that face's inward n
 push direction's ±``max_angle`` and an off-centre contact that turns the box). When the path
 asks for a motion outside it — the box to go sideways, or back after an overshoot — the pusher
 has to back off, move around the box without touching it and re-contact another face
-(:func:`robosuite_push.control.ik.recontact_waypoints` gives the motion).
+(:class:`robosuite_push.control.approach.ApproachPath` gives the motion).
 
 Faces are named by the signed box axis a push on them drives the box along, as in
 :func:`robosuite_push.control.ik.face_frame`: ``+1`` = +x … ``-2`` = −y.
@@ -74,3 +74,14 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
     if cosines[PUSH_AXES.index(current)] >= np.cos(config.keep_angle):
         return current
     return PUSH_AXES[int(np.argmax(cosines))]
+
+
+def dominant_push_axis(target_poses: np.ndarray) -> int:
+    """The face to start on: the signed box axis (``±1`` = ±x, ``±2`` = ±y) closest to the net
+    displacement of the target trajectory (T, 7), expressed in the box's initial frame."""
+    from scipy.spatial.transform import Rotation
+
+    rot0 = Rotation.from_quat(np.roll(target_poses[0, 3:], -1))
+    d = rot0.inv().apply(target_poses[-1, :3] - target_poses[0, :3])
+    axis = int(np.argmax(np.abs(d[:2])))
+    return int(np.sign(d[axis]) or 1) * (axis + 1)

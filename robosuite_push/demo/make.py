@@ -15,9 +15,9 @@ import numpy as np
 from robosuite_push.config import SceneConfig
 from robosuite_push.control.ik import hold_action
 from robosuite_push.demo.io import Demo
-from robosuite_push.demo.placement import Placement, check_reachable, place_on_table
+from robosuite_push.control.faces import dominant_push_axis
+from robosuite_push.demo.placement import Placement, RobotStart, check_clear_start, check_reachable, place_on_table
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
-from robosuite_push.imitation import dominant_push_axis
 
 
 def demo_from_targets(
@@ -31,12 +31,14 @@ def demo_from_targets(
     """A demo whose target is ``poses`` (T, 7) at ``times`` (T,), world frame.
 
     Raises:
-        InputError: the box would leave the table or the Panda's reach (``source`` names it).
+        InputError: the box would leave the table or the Panda's reach, or start where the
+            robot's start pose would touch it (``source`` names it).
     """
     info = env_info(scene, poses[0])
     env = make_env(info)
-    base_xy = np.array(env.sim.data.body_xpos[env.sim.model.body_name2id("robot0_base")][:2])
-    check_reachable(poses, scene, dominant_push_axis(poses), base_xy, source)
+    robot = RobotStart.of_env(env)
+    check_reachable(poses, scene, dominant_push_axis(poses), np.array(robot.base_xy), source)
+    check_clear_start(poses[0], scene, robot, source)
     eef = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
     states = np.empty((len(poses), env.sim.get_state().flatten().size))
     for k, pose in enumerate(poses):
@@ -102,6 +104,6 @@ def demo_from_video(
                                         max_gap_frames=max_gap_frames, tag_size_m=tag_size_m, tag_id=tag_id,
                                         fps=fps, max_missing_fraction=max_missing_fraction)
     times, motions, attrs, datasets = demo_record(trajectory, CONTROL_FREQ)
-    poses = place_on_table(motions, scene, placement)
+    poses = place_on_table(motions, scene, placement, source=str(video))
     attrs["placement"] = asdict(placement)
     return demo_from_targets(scene, times, poses, source=str(video), attrs=attrs, datasets=datasets)
