@@ -14,7 +14,8 @@ import pytest  # noqa: E402
 
 import robosuite_push  # noqa: E402,F401  (registers PushBox)
 from robosuite_push.config import SceneConfig  # noqa: E402
-from robosuite_push.control.ik import PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact  # noqa: E402
+from robosuite_push.control.approach import approach_waypoints  # noqa: E402
+from robosuite_push.control.ik import PushGeometry, face_frame, hold_action, pre_contact  # noqa: E402
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

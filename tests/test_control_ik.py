@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from robosuite_push.config import SceneConfig
-from robosuite_push.control.ik import Push, face_frame, hold_action, pre_contact, push_action, recontact_waypoints
+from robosuite_push.control.approach import recontact_waypoints
+from robosuite_push.control.ik import Push, face_frame, hold_action, pre_contact, push_action
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
 from robosuite_push.env.pusher import ROD_RADIUS
 from tests.conftest import approach, box_at, rod_box_force

@@ -50,8 +50,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from robosuite_push.config import SceneConfig, TagPlacement
-from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
-                                       push_action)
+from robosuite_push.control.approach import approach_waypoints
+from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
 from robosuite_push.demo.io import Demo, write_demo
 from robosuite_push.demo.placement import Placement
 from robosuite_push.errors import InputError

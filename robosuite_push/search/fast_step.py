@@ -948,8 +948,8 @@ def pushing_state(info: dict[str, Any] | None = None, pushes: int = 5, force: fl
         :class:`~robosuite_push.control.ik.PushGeometry` used.
     """
     from robosuite_push.config import SceneConfig
-    from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action,
-                                           pre_contact, push_action)
+    from robosuite_push.control.approach import approach_waypoints
+    from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
     from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
 
     if info is None:

@@ -1,0 +1,173 @@
+"""The rod's way to a face of the box, without touching it: from the robot's start pose before
+the first push, or from another face when the pusher changes face.
+
+The way is up to a safe height above the box, across, down behind the face and in to a few
+millimetres from it. Two forms:
+
+- :class:`ApproachPath`, closed loop (what a run executes): each leg's goals move at a set
+  speed, then the leg's end is held until the rod is within the leg's tolerance of it. The
+  OSC lags a moving goal by centimetres and the rod tilts and swings as it descends (most near
+  the ends of the arm's reach, see :mod:`robosuite_push.demo.placement`), so the rod comes down
+  :attr:`ApproachSettings.gap` further back than its place, waits until it has settled there,
+  and only then moves in, slowly, at pushing height. Lowered straight onto its place, it can
+  catch the face's top edge and knock the box by millimetres before the first push.
+- :func:`approach_waypoints` and :func:`recontact_waypoints`, open loop (a fixed goal sequence,
+  for recordings that must not depend on the arm: the synthetic demo, benchmark set-ups).
+
+Frames and units: world frame, metres, seconds; goals are end-effector site positions (3,).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robosuite_push.control.ik import PushGeometry, face_frame, pre_contact
+from robosuite_push.env.pusher import TIP_TO_SITE
+
+
+@dataclass(frozen=True)
+class ApproachSettings:
+    """How :class:`ApproachPath` moves (the safe height, travel speed and back-off are
+    :class:`~robosuite_push.control.ik.PushGeometry`'s).
+
+    Attributes:
+        gap: how far behind its place the rod comes down to pushing height, metres.
+        descent_speed: end-effector speed of the way down, m/s.
+        in_speed: end-effector speed of the last move in, m/s.
+        travel_tolerance: how close the rod must be to the end of the way up, across and back
+            before the next leg starts, metres.
+        descent_tolerance: the same at the bottom of the way down, metres.
+        final_tolerance: the same behind the face, metres.
+        max_hold: most control steps a leg's end is held waiting for the rod (then the path goes
+            on regardless).
+    """
+
+    gap: float = 0.04
+    descent_speed: float = 0.1
+    in_speed: float = 0.03
+    travel_tolerance: float = 0.005
+    descent_tolerance: float = 0.002
+    final_tolerance: float = 0.001
+    max_hold: int = 40
+
+
+def _segment(a: np.ndarray, b: np.ndarray, speed: float, control_freq: float) -> np.ndarray:
+    """Goals (K, 3) from ``a`` (exclusive) to ``b`` (inclusive) at ``speed`` m/s, one per step."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    n = max(1, int(np.ceil(np.linalg.norm(b - a) / (speed / control_freq))))
+    return a + (b - a) * (np.arange(1, n + 1)[:, None] / n)
+
+
+def _safe_z(eef_pos: np.ndarray, geometry: PushGeometry) -> float:
+    """Height of the end-effector site for moving above the box (never below where it is), m."""
+    return max(geometry.table_z + float(geometry.box_size[2]) + geometry.safe_height + TIP_TO_SITE, float(eef_pos[2]))
+
+
+class ApproachPath:
+    """A closed-loop way for the end-effector: legs of goals, each held at its end until the
+    rod is there.
+
+    >>> path = ApproachPath.to_face(eef, box_pose, push_axis, geometry, control_freq=20)
+    >>> while (goal := path.next_goal(eef_now())) is not None:
+    ...     env.step(hold_action(goal))
+
+    Args:
+        legs: ``(goals (K, 3), tolerance m)`` per leg, in order.
+        max_hold: most steps each leg's end is held.
+    """
+
+    def __init__(self, legs: list[tuple[np.ndarray, float]], max_hold: int) -> None:
+        self.legs = [(np.asarray(goals, dtype=float), float(tol)) for goals, tol in legs]
+        self.max_hold = int(max_hold)
+        self._leg, self._k, self._held = 0, 0, 0
+
+    @property
+    def end(self) -> np.ndarray:
+        """(3,) where the path ends."""
+        return self.legs[-1][0][-1]
+
+    def next_goal(self, eef_pos: np.ndarray) -> np.ndarray | None:
+        """The goal of the next control step, given the end-effector's position now (3,);
+        ``None`` once the path is done."""
+        while self._leg < len(self.legs):
+            goals, tolerance = self.legs[self._leg]
+            if self._k < len(goals):
+                self._k += 1
+                return goals[self._k - 1]
+            if self._held < self.max_hold and np.linalg.norm(np.asarray(eef_pos) - goals[-1]) > tolerance:
+                self._held += 1
+                return goals[-1]
+            self._leg, self._k, self._held = self._leg + 1, 0, 0
+        return None
+
+    @classmethod
+    def to_face(cls, eef_pos: np.ndarray, box_pose: np.ndarray, push_axis: int, geometry: PushGeometry,
+                control_freq: float, settings: ApproachSettings = ApproachSettings(),
+                leave_normal: np.ndarray | None = None) -> "ApproachPath":
+        """The way from ``eef_pos`` (3,) to behind face ``push_axis`` (see
+        :func:`~robosuite_push.control.ik.face_frame`) of the box at ``box_pose`` (7,): back off
+        the face being left (``leave_normal``, its inward normal (3,), if the rod is on one) by
+        ``geometry.backoff``, up to the safe height, across, down ``settings.gap`` behind the
+        place, in to :func:`~robosuite_push.control.ik.pre_contact`."""
+        s, speed = settings, geometry.approach_speed
+        eef = np.asarray(eef_pos, dtype=float)
+        legs: list[tuple[np.ndarray, float]] = []
+        if leave_normal is not None:
+            away = eef - geometry.backoff * np.asarray(leave_normal, dtype=float)
+            legs.append((_segment(eef, away, speed, control_freq), s.travel_tolerance))
+            eef = away
+        place = pre_contact(box_pose, push_axis, geometry)
+        staging = place - s.gap * face_frame(box_pose, push_axis, geometry.box_size)[1]
+        up = np.array([eef[0], eef[1], _safe_z(eef, geometry)])
+        above = np.array([staging[0], staging[1], up[2]])
+        legs += [(_segment(eef, up, speed, control_freq), s.travel_tolerance),
+                 (_segment(up, above, speed, control_freq), s.travel_tolerance),
+                 (_segment(above, staging, s.descent_speed, control_freq), s.descent_tolerance),
+                 (_segment(staging, place, s.in_speed, control_freq), s.final_tolerance)]
+        return cls(legs, s.max_hold)
+
+
+def approach_waypoints(
+    eef_pos: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry, control_freq: float, settle_steps: int = 10
+) -> np.ndarray:
+    """End-effector goals (K, 3) that bring the rod from ``eef_pos`` to ``pre_contact``, open
+    loop: up to the safe height, across above the box, down behind the face, then hold.
+
+    Args:
+        eef_pos: (3,) current end-effector position, metres.
+        pre_contact: (3,) end-effector position to end at (behind the face, pushing height).
+        geometry: gives the safe height and speed.
+        control_freq: control steps per second; one goal per step.
+        settle_steps: steps holding the final goal so the arm comes to rest.
+    """
+    eef_pos = np.asarray(eef_pos, dtype=float)
+    safe_z = _safe_z(eef_pos, geometry)
+    corners = [eef_pos, [eef_pos[0], eef_pos[1], safe_z], [pre_contact[0], pre_contact[1], safe_z], pre_contact]
+    points = [np.asarray(eef_pos, dtype=float)[None]]
+    for a, b in zip(corners[:-1], corners[1:]):
+        points.append(_segment(a, b, geometry.approach_speed, control_freq))
+    points.append(np.tile(np.asarray(pre_contact, dtype=float), (settle_steps, 1)))
+    return np.concatenate(points)[1:]
+
+
+def recontact_waypoints(
+    eef_pos: np.ndarray, normal: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry, control_freq: float
+) -> np.ndarray:
+    """End-effector goals (K, 3) that take the rod off the face it pushes and to another one,
+    open loop: straight back from the face by ``geometry.backoff`` (so it does not rub the box
+    on the way up), then as :func:`approach_waypoints`.
+
+    Args:
+        eef_pos: (3,) current end-effector position, metres.
+        normal: (3,) inward normal of the face being left (horizontal, unit).
+        pre_contact: (3,) end-effector position behind the new face, at pushing height.
+        geometry: gives the back-off, safe height and speed.
+        control_freq: control steps per second; one goal per step.
+    """
+    eef_pos = np.asarray(eef_pos, dtype=float)
+    away = eef_pos - geometry.backoff * np.asarray(normal, dtype=float)
+    n = max(1, int(np.ceil(geometry.backoff / (geometry.approach_speed / control_freq))))
+    back = eef_pos + (away - eef_pos) * (np.arange(1, n + 1)[:, None] / n)
+    return np.concatenate([back, approach_waypoints(away, pre_contact, geometry, control_freq)])
