@@ -1,0 +1,53 @@
+#!/usr/bin/env python
+"""Render the scripted pushes of demos/human/ (a person's box motions, not simulated) to tagged
+videos with camera noise, and take each through the video → demo stage.
+
+    python scripts/make_human_demos.py [--out-dir demos/human] [--only NAME ...] [--force]
+
+Writes, per push, NAME.hdf5 (the demo, with the true motion and a description in its
+attributes), NAME.mp4 (the video) and NAME_camera.json; prints the extraction's errors.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from robosuite_push.cli import ArgumentParser, run  # noqa: E402
+
+
+def main() -> int:
+    from robosuite_push.demo.scripted import HUMAN_PUSHES
+
+    names = [p.name for p in HUMAN_PUSHES]
+    parser = ArgumentParser(prog="make_human_demos.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out-dir", default=str(ROOT / "demos" / "human"), help="folder to write to (demos/human/)")
+    parser.add_argument("--only", nargs="+", choices=names, metavar="NAME", help=f"only these ({', '.join(names)})")
+    parser.add_argument("--force", action="store_true", help="overwrite existing files")
+    args = parser.parse_args()
+
+    from robosuite_push.demo.scripted import make_scripted_demo
+    from robosuite_push.errors import InputError
+
+    folder = Path(args.out_dir)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: {'not a folder' if folder.exists() else 'folder does not exist'}")
+    for push in HUMAN_PUSHES:
+        if args.only and push.name not in args.only:
+            continue
+        result = make_scripted_demo(folder / f"{push.name}.hdf5", push, overwrite=args.force)
+        e, demo = result.target_errors, result.demo
+        print(f"{result.paths['demo']}: {len(demo.target_poses)} targets over {demo.duration:.2f} s; extraction "
+              f"error {e['mean_position_error_mm']:.2f} mm (max {e['max_position_error_mm']:.2f}), "
+              f"{e['mean_yaw_error_deg']:.2f} deg (max {e['max_yaw_error_deg']:.2f}); "
+              f"{result.timings_s['render']:.0f} s to render", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    run(main)
