@@ -33,14 +33,15 @@ import numpy as np
 from tqdm import tqdm
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.faces import FaceSwitching, choose_face
-from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
-                                       push_action, recontact_waypoints)
+from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis
+from robosuite_push.control.approach import ApproachPath
+from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
+from robosuite_push.control.rest import RestGate, target_rests
 from robosuite_push.env.cloning import Snapshot, StateCloningWrapper
 from robosuite_push.env.execution import make_execution_env, read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.errors import InputError
-from robosuite_push.metrics import summary
+from robosuite_push.metrics import pre_push_motion, summary
 from robosuite_push.outputs.files import atomic_path
 from robosuite_push.search.evaluate import SerialEvaluator, fault, make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier, dynamics_summary
@@ -69,6 +70,8 @@ class ImitationConfig:
         identification: fit the search env's box mass and friction online; ``None``: off.
         face_switching: re-contact another face when the path leaves the pushed one's reach
             (see :mod:`robosuite_push.control.faces`); ``None``: push one face all along.
+        rest_gate: while the target rests and the box is on it, the rod holds behind the face and
+            the search does not run (:mod:`robosuite_push.control.rest`); ``None``: search every step.
         fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
         workers: search envs evaluating candidates in parallel (same results as 1).
     """
@@ -82,6 +85,7 @@ class ImitationConfig:
     w_v: float = 0.0
     identification: IdentificationConfig | None = None
     face_switching: FaceSwitching | None = None
+    rest_gate: RestGate | None = field(default_factory=RestGate)
     fast: bool = True
     workers: int = 1
 
@@ -104,6 +108,8 @@ class ImitationResult:
         normals: (T−1, 3) inward normals of the pushed face, world frame.
         directions: (T−1, 3) executed force directions, world frame.
         costs: (T−1,) eq. 3 cost of the executed push in the search env (NaN: no search).
+        held: (T−1,) whether the step held the rod behind the face while the target rested
+            (no search; ``forces`` 0).
         predicted: (T−1, 7) the search env's prediction of the box pose after each push.
         execution_dynamics: nominal and drawn dynamics of the execution env.
         metrics: :func:`robosuite_push.metrics.summary` plus counts and wall time.
@@ -124,6 +130,7 @@ class ImitationResult:
     predicted: np.ndarray
     execution_dynamics: dict[str, Any]
     metrics: dict[str, Any]
+    held: np.ndarray | None = None
 
 
 class SimulationFault(RuntimeError):
@@ -133,17 +140,6 @@ class SimulationFault(RuntimeError):
     def __init__(self, message: str, step: int) -> None:
         super().__init__(message)
         self.step = step
-
-
-def dominant_push_axis(target_poses: np.ndarray) -> int:
-    """Signed box axis (``±1`` = ±x, ``±2`` = ±y) closest to the net displacement of the
-    target trajectory, expressed in the box's initial frame."""
-    from scipy.spatial.transform import Rotation
-
-    rot0 = Rotation.from_quat(np.roll(target_poses[0, 3:], -1))
-    d = rot0.inv().apply(target_poses[-1, :3] - target_poses[0, :3])
-    axis = int(np.argmax(np.abs(d[:2])))
-    return int(np.sign(d[axis]) or 1) * (axis + 1)
 
 
 @dataclass
@@ -267,9 +263,16 @@ def imitate(
         ctx = StepContext(step=i, box_pose=box_pose, target_now=target_poses[i], target_next=target_poses[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - target_poses[i, :3])),
                           face_centre=centre, normal=normal, tangent=tangent, face_half_width=face_half_width)
-        method.begin(ctx, run.rng)
         best_push, best_action, best_cost = None, None, np.inf
-        while pushes := method.ask():
+        held = (config.rest_gate is not None and method.searches
+                and target_rests(target_poses[i:], box_pose, config.rest_gate))
+        if held:  # the rod waits behind the face; the search does not run
+            best_push = Push(0.0, centre, normal)
+            best_action = hold_action(pre_contact(box_pose, push_axis, geometry))
+            a["predicted"][i] = evaluator.predict(snapshot, best_action) if identifier is not None else np.nan
+        else:
+            method.begin(ctx, run.rng)
+        while not held and (pushes := method.ask()):
             if not method.searches:
                 best_push, best_action = pushes[0], push_action(exe, pushes[0], geometry)
                 continue
@@ -285,6 +288,7 @@ def imitate(
         if best_action is None:
             raise SimulationFault(f"step {i}: every candidate push faulted in the search env "
                                   f"({evaluator.rejected})", step=i)
+        a["held"][i] = held
         if identifier is not None:
             if not method.searches:
                 a["predicted"][i] = evaluator.predict(snapshot, best_action)
@@ -317,9 +321,13 @@ def imitate(
     evaluator.close()
     achieved = a["achieved"]
     metrics: dict[str, Any] = summary(achieved[1:], target_poses[1:])
+    pushes = np.flatnonzero(~a["held"])
+    first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
+    metrics.update(pre_push_motion(achieved[first], target_poses[0]))
     metrics.update(
         steps=steps,
         approach_steps=run.approach_steps,
+        rest_steps=int(a["held"].sum()),
         face_switches=int(np.count_nonzero(np.diff(np.concatenate([[start_axis], a["push_axes"]])))),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
@@ -334,7 +342,7 @@ def imitate(
         action_index=a["action_index"], push_axes=a["push_axes"],
         achieved=achieved, targets=target_poses, forces=a["forces"], contacts=a["contacts"], normals=a["normals"],
         directions=a["directions"], costs=a["costs"], predicted=a["predicted"], execution_dynamics=dynamics,
-        metrics=metrics,
+        metrics=metrics, held=a["held"],
     )
 
 
@@ -345,7 +353,8 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
     exe.set_target(target_poses[0])
-    for goal in approach_waypoints(_eef(exe), pre_contact(exe.box_pose, push_axis, geometry), geometry, CONTROL_FREQ):
+    path = ApproachPath.to_face(_eef(exe), exe.box_pose, push_axis, geometry, CONTROL_FREQ)
+    while (goal := path.next_goal(_eef(exe))) is not None:
         states.append(exe.sim.get_state().flatten())
         actions.append(hold_action(goal))
         execution.step(actions[-1])
@@ -360,6 +369,7 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
         "contacts": np.empty((steps, 3)), "normals": np.empty((steps, 3)), "directions": np.empty((steps, 3)),
         "predicted": np.full((steps, 7), np.nan), "nominal_predicted": np.full((steps, 7), np.nan),
         "action_index": np.zeros(steps, dtype=np.int64), "push_axes": np.zeros(steps, dtype=np.int64),
+        "held": np.zeros(steps, dtype=bool),
     }
     return _Progress(fingerprint=fingerprint, step=0, snapshot=snapshot, rng=np.random.default_rng(config.seed),
                      method_state=_method_state(method), identifier_state=None, states=states, actions=actions,
@@ -367,30 +377,17 @@ def _start(execution, exe, method: Method, evaluator, target_poses: np.ndarray, 
                      elapsed=0.0)
 
 
-#: A re-contact holds its last goal until the rod is this close to it (m), for at most so many steps.
-_SETTLE_TOL, _SETTLE_MAX = 1e-3, 40
-
-
 def _recontact(execution, exe, run: _Progress, box_pose: np.ndarray, old_axis: int, new_axis: int,
                target: np.ndarray, scene: SceneConfig, geometry: PushGeometry) -> None:
     """Take the rod from face ``old_axis`` to behind face ``new_axis`` in the execution env,
     recording the steps (the ghost stays at ``target``, the box is not touched)."""
     _, old_normal, _ = face_frame(box_pose, old_axis, scene.box_size)
-    end = pre_contact(box_pose, new_axis, geometry)
     exe.set_target(target)
-
-    def step(goal: np.ndarray) -> None:
+    path = ApproachPath.to_face(_eef(exe), box_pose, new_axis, geometry, CONTROL_FREQ, leave_normal=old_normal)
+    while (goal := path.next_goal(_eef(exe))) is not None:
         run.states.append(exe.sim.get_state().flatten())
         run.actions.append(hold_action(goal))
         execution.step(run.actions[-1])
-
-    for goal in recontact_waypoints(_eef(exe), old_normal, end, geometry, CONTROL_FREQ):
-        step(goal)
-    # Some faces are reached in a slower arm pose: hold until the rod is there (or give up).
-    for _ in range(_SETTLE_MAX):
-        if np.linalg.norm(_eef(exe) - end) < _SETTLE_TOL:
-            break
-        step(end)
 
 
 def _eef(exe) -> np.ndarray:

@@ -41,6 +41,17 @@ def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float]:
     }
 
 
+def pre_push_motion(before: np.ndarray, start: np.ndarray) -> dict[str, float]:
+    """How far the box moved in the table plane before the first push: from the demo's start
+    pose ``start`` (7,) to its pose ``before`` (7,) the first push. Millimetres (x, y) and
+    degrees (yaw), for people; a clean start leaves both at zero."""
+    before, start = np.asarray(before, dtype=float)[None], np.asarray(start, dtype=float)[None]
+    return {
+        "pre_push_displacement_mm": float(1000 * np.linalg.norm(before[0, :2] - start[0, :2])),
+        "pre_push_rotation_deg": float(abs(np.degrees(yaw_errors(before, start)[0]))),
+    }
+
+
 def pose_cost(achieved: np.ndarray, target: np.ndarray, w_l: float) -> np.ndarray:
     """The report's objective (eq. 3), ``‖p − p*‖₂ + w_l (1 − |q · q*|)``, for (N, 7) poses.
 

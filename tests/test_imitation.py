@@ -80,8 +80,10 @@ def test_cem_and_cma_follow_with_a_horizon(short_demo, method):
     result = imitate(info, targets, method, ImitationConfig(seed=0, horizon=2, w_l=20.0, steer_gain=5.0),
                      progress=False)
     assert result.metrics["mean_position_error_cm"] < 1.0
-    # 12 candidates per step, each simulated for 2 steps (1 at the last step).
-    assert result.metrics["candidate_evaluations"] == 12 * (2 * (len(targets) - 1) - 1)
+    # 12 candidates per searched step (not while the target rests), each simulated for 2 steps
+    # (1 at the last step).
+    searched = len(targets) - 1 - result.metrics["rest_steps"]
+    assert result.metrics["candidate_evaluations"] == 12 * (2 * searched - 1)
 
 
 def test_identification_reports_estimates(short_demo):

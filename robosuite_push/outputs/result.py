@@ -55,6 +55,7 @@ def result_demo(demo: Demo, result: ImitationResult, search_config: dict[str, An
             "push/direction": result.directions,
             "push/action_index": result.action_index,
             "push/face_axis": result.push_axes,
+            **({} if result.held is None else {"push/held": result.held}),
             "predicted/poses": result.predicted,
             "push/cost": result.costs,
             "achieved/poses": result.achieved,

@@ -1,0 +1,86 @@
+"""No push while the target rests: the gate's rule, and what a run does to a resting box —
+before the first push, and through a first second at rest."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robosuite_push.control.rest import RestGate, target_rests
+from robosuite_push.demo.io import read_demo
+from robosuite_push.imitation import ImitationConfig, imitate
+from robosuite_push.search.methods import make_method
+from tests.conftest import REAL, ROOT
+
+SHIPPED = [*sorted((ROOT / "demos").glob("*.hdf5")), *sorted((ROOT / "demos" / "human").glob("*.hdf5"))]
+
+
+def _poses(xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    return np.column_stack([xy, np.full(len(xy), 0.85), np.cos(yaw / 2), np.zeros((len(xy), 2)), np.sin(yaw / 2)])
+
+
+def test_rest_needs_a_still_target_ahead_and_the_box_on_it():
+    gate = RestGate(lookahead=3)
+    still = _poses(np.zeros((10, 2)), np.zeros(10))
+    box = still[0]
+    assert target_rests(still, box, gate)
+    moving = still.copy()
+    moving[4:, 0] += 1e-3  # moves 4 steps on: inside the lookahead (1 + 3)
+    assert not target_rests(moving, box, gate)
+    assert target_rests(moving[0:], box, RestGate(lookahead=2))
+    turning = still.copy()
+    turning[2:] = _poses(np.zeros((8, 2)), np.full(8, 1e-3))
+    assert not target_rests(turning, box, gate)
+    off = box.copy()
+    off[1] += 0.003  # the box 3 mm off its target: it is still pushed onto it
+    assert not target_rests(still, off, gate)
+    assert not target_rests(still[:1], box, gate)  # no next target
+
+
+def _first_moving(poses: np.ndarray) -> int:
+    steps = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
+    return int(np.argmax(steps > 1e-5))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_nothing_moves_the_box_before_the_first_push(path: Path):
+    """Every shipped demo, as imitate.py runs it: the approach and any rest leave the box where
+    the demo starts it (≤ 0.05 mm, ≤ 0.01°), recorded in the metrics."""
+    demo = read_demo(path)
+    targets = demo.target_poses[: _first_moving(demo.target_poses) + 3]
+    result = imitate(demo.env_info, targets, make_method("paper", 10, 1e-5), ImitationConfig(seed=1, w_v=0.05),
+                     progress=False)
+    m = result.metrics
+    assert m["pre_push_displacement_mm"] <= 0.05 and m["pre_push_rotation_deg"] <= 0.01, m
+
+
+def test_real_straight_start_is_clean(tmp_path):
+    """The real video's demo, made as the README makes it."""
+    if not REAL.is_dir():
+        pytest.skip("../shared/data/real_straight is not here")
+    from robosuite_push.config import SceneConfig
+    from robosuite_push.demo.make import demo_from_video
+
+    demo = demo_from_video(REAL / "pushing_straight.mp4", REAL / "camera.json",
+                           SceneConfig.load(ROOT / "demos" / "scenes" / "real_straight.json"))
+    targets = demo.target_poses[: _first_moving(demo.target_poses) + 3]
+    m = imitate(demo.env_info, targets, make_method("paper", 10, 1e-5), ImitationConfig(seed=0), progress=False).metrics
+    assert m["pre_push_displacement_mm"] <= 0.05 and m["pre_push_rotation_deg"] <= 0.01, m
+
+
+@pytest.mark.parametrize("method", ["paper", "cma"])
+def test_a_first_second_at_rest_leaves_the_box_still(method):
+    """``arc90_r02`` rests 1 s (and starts slowly): the gate holds, then the search takes over a
+    few steps before the target moves; through the first second the box moves ≤ 0.5 mm."""
+    demo = read_demo(ROOT / "demos" / "human" / "arc90_r02.hdf5")
+    rest = _first_moving(demo.target_poses)
+    assert 20 <= rest <= 26  # the first second is at rest
+    targets = demo.target_poses[: rest + 6]
+    result = imitate(demo.env_info, targets, make_method(method, 25, 1e-5),
+                     ImitationConfig(seed=2, w_v=0.05, steer_gain=5.0 if method == "cma" else 0.0), progress=False)
+    moved = np.linalg.norm(result.achieved[:21, :2] - targets[0, :2], axis=1)
+    assert moved.max() <= 0.5e-3, moved
+    assert result.held[: rest - RestGate().lookahead - 1].all() and not result.held[rest:].any()
+    assert result.metrics["rest_steps"] == int(result.held.sum())
