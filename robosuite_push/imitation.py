@@ -41,7 +41,7 @@ from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tr
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import unwrap
 from robosuite_push.errors import InputError, SimulationFault
-from robosuite_push.metrics import summary
+from robosuite_push.metrics import pre_push_motion, summary
 from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
 from robosuite_push.policy import (ImitationConfig, VideoImitationPolicy, dominant_push_axis, steer_targets,
                                    target_velocities)
@@ -68,6 +68,8 @@ class ImitationResult:
         normals: (T−1, 3) inward normals of the pushed face, world frame.
         directions: (T−1, 3) executed force directions, world frame.
         costs: (T−1,) eq. 3 cost of the executed push in the search env (NaN: no search).
+        held: (T−1,) whether the step held the rod behind the face while the target rested
+            (no search; ``forces`` 0).
         predicted: (T−1, 7) the search env's prediction of the box pose after each push.
         execution_dynamics: nominal and drawn dynamics of the execution env.
         metrics: :func:`robosuite_push.metrics.summary` plus counts and wall time.
@@ -88,6 +90,7 @@ class ImitationResult:
     predicted: np.ndarray
     execution_dynamics: dict[str, Any]
     metrics: dict[str, Any]
+    held: np.ndarray | None = None
 
 
 @dataclass
@@ -148,6 +151,7 @@ def _empty_arrays(target_poses: np.ndarray) -> dict[str, np.ndarray]:
         "contacts": np.empty((steps, 3)), "normals": np.empty((steps, 3)), "directions": np.empty((steps, 3)),
         "predicted": np.full((steps, 7), np.nan), "nominal_predicted": np.full((steps, 7), np.nan),
         "action_index": np.zeros(steps, dtype=np.int64), "push_axes": np.zeros(steps, dtype=np.int64),
+        "held": np.zeros(steps, dtype=bool),
     }
 
 
@@ -210,6 +214,7 @@ def imitate(
             if info.kind == "push":
                 a["action_index"][i], a["push_axes"][i] = len(run.actions), info.push_axis
                 a["predicted"][i], a["nominal_predicted"][i] = info.predicted, info.nominal_predicted
+                a["held"][i] = info.held
             run.states.append(exe.sim.get_state().flatten())
             run.actions.append(action)
             execution.step(action)
@@ -237,9 +242,13 @@ def imitate(
     evaluator, identifier = policy.evaluator, policy.identifier
     achieved = a["achieved"]
     metrics: dict[str, Any] = summary(achieved[1:], target_poses[1:])
+    pushes = np.flatnonzero(~a["held"])
+    first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
+    metrics.update(pre_push_motion(achieved[first], target_poses[0]))
     metrics.update(
         steps=steps,
         approach_steps=run.approach_steps,
+        rest_steps=int(a["held"].sum()),
         face_switches=int(np.count_nonzero(np.diff(np.concatenate([[policy.start_axis], a["push_axes"]])))),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
@@ -254,7 +263,7 @@ def imitate(
         action_index=a["action_index"], push_axes=a["push_axes"],
         achieved=achieved, targets=target_poses, forces=a["forces"], contacts=a["contacts"], normals=a["normals"],
         directions=a["directions"], costs=a["costs"], predicted=a["predicted"], execution_dynamics=dynamics,
-        metrics=metrics,
+        metrics=metrics, held=a["held"],
     )
 
 

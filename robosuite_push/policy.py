@@ -32,9 +32,10 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.faces import FaceSwitching, choose_face
-from robosuite_push.control.ik import (Push, PushGeometry, approach_waypoints, face_frame, hold_action, pre_contact,
-                                       push_action, recontact_waypoints)
+from robosuite_push.control.approach import ApproachPath
+from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis
+from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
+from robosuite_push.control.rest import RestGate, target_rests
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
@@ -42,10 +43,6 @@ from robosuite_push.errors import SimulationFault
 from robosuite_push.search.evaluate import make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
 from robosuite_push.search.methods import Method, StepContext
-
-#: A re-contact holds its last goal until the rod is this close to it (m), for at most so many steps.
-_SETTLE_TOL, _SETTLE_MAX = 1e-3, 40
-
 
 @dataclass(frozen=True)
 class ImitationConfig:
@@ -72,6 +69,8 @@ class ImitationConfig:
         identification: fit the search env's box mass and friction online; ``None``: off.
         face_switching: re-contact another face when the path leaves the pushed one's reach
             (see :mod:`robosuite_push.control.faces`); ``None``: push one face all along.
+        rest_gate: while the target rests and the box is on it, the rod waits behind the face and
+            the search does not run (:mod:`robosuite_push.control.rest`); ``None``: search every step.
         fast: evaluate candidates with the compiled OSC step (same results as ``env.step``).
         workers: search envs evaluating candidates in parallel (same results as 1).
     """
@@ -85,6 +84,7 @@ class ImitationConfig:
     w_v: float = 0.0
     identification: IdentificationConfig | None = None
     face_switching: FaceSwitching | None = None
+    rest_gate: RestGate | None = field(default_factory=RestGate)
     fast: bool = True
     workers: int = 1
 
@@ -94,7 +94,8 @@ class ActionInfo:
     """What the action :meth:`VideoImitationPolicy.act` returned last is for.
 
     Attributes:
-        kind: ``"approach"``, ``"recontact"`` or ``"push"``.
+        kind: ``"approach"``, ``"recontact"`` or ``"push"`` (one per target step; a held push
+            while the target rests too).
         step: the target step it serves: push ``step`` aims at target ``step + 1``; a re-contact
             comes before push ``step``; the approach before push 0.
         push_axis: the face pushed (push), or being gone to (re-contact, approach).
@@ -103,6 +104,7 @@ class ActionInfo:
             method does not search.
         predicted: (7,) the search env's box pose after the push; NaN if not simulated.
         nominal_predicted: (7,) the same with the nominal dynamics (identification only, else NaN).
+        held: the push holds the rod behind the face while the target rests (no search).
     """
 
     kind: str
@@ -112,17 +114,7 @@ class ActionInfo:
     cost: float = float("nan")
     predicted: np.ndarray = field(default_factory=lambda: np.full(7, np.nan))
     nominal_predicted: np.ndarray = field(default_factory=lambda: np.full(7, np.nan))
-
-
-def dominant_push_axis(target_poses: np.ndarray) -> int:
-    """Signed box axis (``±1`` = ±x, ``±2`` = ±y) closest to the net displacement of the
-    target trajectory, expressed in the box's initial frame."""
-    from scipy.spatial.transform import Rotation
-
-    rot0 = Rotation.from_quat(np.roll(target_poses[0, 3:], -1))
-    d = rot0.inv().apply(target_poses[-1, :3] - target_poses[0, :3])
-    axis = int(np.argmax(np.abs(d[:2])))
-    return int(np.sign(d[axis]) or 1) * (axis + 1)
+    held: bool = False
 
 
 def target_velocities(target_poses: np.ndarray, dt: float) -> np.ndarray:
@@ -316,30 +308,24 @@ class VideoImitationPolicy:
         yield self._push(i, box_pose)
 
     def _approach(self) -> Iterator[np.ndarray]:
-        """Up, across above the box and down behind the pushed face (the ghost at the start)."""
+        """Up, across above the box and down behind the pushed face, closed loop
+        (:class:`~robosuite_push.control.approach.ApproachPath`; the ghost at the start)."""
         env = self._env
         env.set_target(self.target_poses[0])
-        goals = approach_waypoints(self._eef(), pre_contact(env.box_pose, self.push_axis, self._geometry),
-                                   self._geometry, CONTROL_FREQ)
-        for goal in goals:
+        path = ApproachPath.to_face(self._eef(), env.box_pose, self.push_axis, self._geometry, CONTROL_FREQ)
+        while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("approach", 0, self.push_axis)
             yield hold_action(goal)
 
     def _recontact(self, i: int, box_pose: np.ndarray, face: int) -> Iterator[np.ndarray]:
-        """From the pushed face to behind ``face`` (the box untouched, the ghost waiting at
-        target ``i``), then hold until the rod is there (some faces are reached in a slower arm
-        pose) or :data:`_SETTLE_MAX` steps have passed."""
+        """From the pushed face to behind ``face``, closed loop (the box untouched, the ghost
+        waiting at target ``i``)."""
         _, old_normal, _ = face_frame(box_pose, self.push_axis, self._box_size)
-        end = pre_contact(box_pose, face, self._geometry)
         self._env.set_target(self.target_poses[i])
-        for goal in recontact_waypoints(self._eef(), old_normal, end, self._geometry, CONTROL_FREQ):
+        path = ApproachPath.to_face(self._eef(), box_pose, face, self._geometry, CONTROL_FREQ, leave_normal=old_normal)
+        while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("recontact", i, face)
             yield hold_action(goal)
-        for _ in range(_SETTLE_MAX):
-            if np.linalg.norm(self._eef() - end) < _SETTLE_TOL:
-                break
-            self.last = ActionInfo("recontact", i, face)
-            yield hold_action(end)
 
     def _push(self, i: int, box_pose: np.ndarray) -> np.ndarray:
         """Search push ``i`` from the env's state now: every candidate simulated in a search env
@@ -349,6 +335,8 @@ class VideoImitationPolicy:
         env.set_target(targets[i + 1])
         snapshot = take_snapshot(env)
         centre, normal, tangent = face_frame(box_pose, self.push_axis, self._box_size)
+        if config.rest_gate is not None and method.searches and target_rests(targets[i:], box_pose, config.rest_gate):
+            return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal))
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
                           normal=normal, tangent=tangent,
@@ -384,6 +372,21 @@ class VideoImitationPolicy:
                                cost=best_cost if method.searches else float("nan"),
                                predicted=predicted, nominal_predicted=nominal_predicted)
         return best_action
+
+    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push) -> np.ndarray:
+        """Push ``i`` while the target rests: the rod waits behind the face's centre."""
+        action = hold_action(pre_contact(box_pose, self.push_axis, self._geometry))
+        predicted = self.evaluator.predict(snapshot, action) if self.identifier is not None else np.full(7, np.nan)
+        nominal_predicted = np.full(7, np.nan)
+        if self.identifier is not None:
+            self.identifier.apply(np.zeros(3))
+            nominal_predicted = self.evaluator.predict(snapshot, action)
+            self.identifier.apply()
+        self._pending = (snapshot, action)
+        self._next_step = i + 1
+        self.last = ActionInfo("push", i, self.push_axis, push=push, predicted=predicted,
+                               nominal_predicted=nominal_predicted, held=True)
+        return action
 
     # ------------------------------------------------------------------ helpers
 
