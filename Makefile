@@ -19,6 +19,9 @@ $(STAMP): setup.py constraints.txt
 	$(PY) -c "import cv2, sys; sys.exit('cv2 is not the headless build' if 'NONE' not in cv2.getBuildInformation().split('GUI:')[1].split()[0] else 0)"
 	@# robosuite warns at every import until it has a private macro file.
 	$(PY) -c "import pathlib, shutil, robosuite as r; d = pathlib.Path(r.__file__).parent; p = d / 'macros_private.py'; p.exists() or shutil.copy(d / 'macros.py', p)" 2>/dev/null
+	@# numba compiles the search's and the vision's kernels at their first call (~11 s): now,
+	@# into its cache, so the first run is as fast as the next (robosuite_push/warmup.py).
+	$(PY) -m robosuite_push.warmup
 	touch $(STAMP)
 
 demo: $(STAMP)
