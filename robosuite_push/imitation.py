@@ -43,6 +43,7 @@ from robosuite_push.env.factory import unwrap
 from robosuite_push.errors import InputError, SimulationFault
 from robosuite_push.metrics import pre_push_motion, summary
 from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
+from robosuite_push.phases import PhaseTimer
 from robosuite_push.policy import (ImitationConfig, VideoImitationPolicy, dominant_push_axis, steer_targets,
                                    target_velocities)
 from robosuite_push.search.evaluate import fault
@@ -72,7 +73,8 @@ class ImitationResult:
             (no search; ``forces`` 0).
         predicted: (T−1, 7) the search env's prediction of the box pose after each push.
         execution_dynamics: nominal and drawn dynamics of the execution env.
-        metrics: :func:`robosuite_push.metrics.summary` plus counts and wall time.
+        metrics: :func:`robosuite_push.metrics.summary` plus counts, wall time and its phases
+            (``phase_times_s``, :mod:`robosuite_push.phases`).
     """
 
     states: np.ndarray
@@ -99,7 +101,8 @@ class _Progress:
 
     ``step`` is the next push to choose, ``snapshot`` the execution env's state before it and
     ``policy`` the policy's (:meth:`VideoImitationPolicy.state`); the lists hold every action so
-    far and the state before it, the arrays the pushes done so far (one row per push).
+    far and the state before it, the arrays the pushes done so far (one row per push);
+    ``elapsed`` and ``phases`` the wall time so far, seconds (in all and per phase).
     """
 
     fingerprint: str
@@ -111,6 +114,7 @@ class _Progress:
     approach_steps: int | None
     arrays: dict[str, np.ndarray]
     elapsed: float
+    phases: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 def _fingerprint(env_info: dict[str, Any], target_poses: np.ndarray, method: Method, config: ImitationConfig) -> str:
@@ -132,13 +136,14 @@ def load_checkpoint(path: Path) -> _Progress:
     tree = read_checkpoint(path)
     try:
         names = [f.name for f in dataclasses.fields(_Progress)]
-        if not isinstance(tree, dict) or sorted(tree) != sorted(names):
-            raise ValueError("fields")
+        if not isinstance(tree, dict) or sorted(set(tree) | {"phases"}) != sorted(names):
+            raise ValueError("fields")  # (checkpoints from before phases were timed have none)
         progress = _Progress(**tree)
         progress.snapshot = snapshot_from_tree(progress.snapshot)
         if not isinstance(progress.fingerprint, str) or not isinstance(progress.step, int):
             raise ValueError("fields")
-    except (TypeError, ValueError):
+        PhaseTimer(progress.phases)  # raises on a phase it does not know
+    except (TypeError, ValueError, KeyError, AttributeError):
         raise InputError(f"{path}: not a robosuite_push checkpoint of imitate()") from None
     return progress
 
@@ -200,6 +205,10 @@ def imitate(
                         approach_steps=None, arrays=_empty_arrays(target_poses), elapsed=0.0)
         policy.reset(execution)
     a, steps = run.arrays, policy.steps
+    # This process's phases: the loop's here, the policy's own in policy.phases; a resumed run
+    # adds the checkpoint's.
+    phases = PhaseTimer(run.phases)
+    phases.add("setup", time.perf_counter() - start)
 
     # The decisions are the policy's; this loop records what it does, checks the execution env
     # and writes the checkpoint.
@@ -215,13 +224,16 @@ def imitate(
                 a["action_index"][i], a["push_axes"][i] = len(run.actions), info.push_axis
                 a["predicted"][i], a["nominal_predicted"][i] = info.predicted, info.nominal_predicted
                 a["held"][i] = info.held
+            stepped = time.perf_counter()
             run.states.append(exe.sim.get_state().flatten())
             run.actions.append(action)
             execution.step(action)
             if info.kind != "push":
+                phases.add("approach", time.perf_counter() - stepped)
                 continue
             a["achieved"][i + 1] = exe.box_pose
             reason = fault(a["achieved"][i + 1], scene.box_rest_z(), table_half, table_xy)
+            phases.add("execution", time.perf_counter() - stepped)
             if reason is not None:
                 policy.close()
                 raise SimulationFault(f"step {i}: the execution env faulted ({reason}); box pose "
@@ -232,8 +244,10 @@ def imitate(
             a["contacts"][i], a["normals"][i] = push.contact, push.normal
             a["directions"][i] = push.normal if push.direction is None else push.direction
             if checkpoint is not None:
-                run.step, run.snapshot, run.policy = i + 1, execution.snapshot(), policy.state()
-                _write_checkpoint(checkpoint, run, time.perf_counter() - start)
+                with phases("checkpoints"):
+                    run.step, run.snapshot, run.policy = i + 1, execution.snapshot(), policy.state()
+                    run.phases = phases.merged(policy.phases)
+                    _write_checkpoint(checkpoint, run, time.perf_counter() - start)
             if on_step is not None:
                 on_step(i)
             bar.update()
@@ -245,6 +259,9 @@ def imitate(
     pushes = np.flatnonzero(~a["held"])
     first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
     metrics.update(pre_push_motion(achieved[first], target_poses[0]))
+    wall = run.elapsed + time.perf_counter() - start
+    times = phases.merged(policy.phases)
+    times["other"] += wall - sum(times.values())  # what no phase above took
     metrics.update(
         steps=steps,
         approach_steps=run.approach_steps,
@@ -252,7 +269,8 @@ def imitate(
         face_switches=int(np.count_nonzero(np.diff(np.concatenate([[policy.start_axis], a["push_axes"]])))),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
-        wall_time_s=run.elapsed + time.perf_counter() - start,
+        wall_time_s=wall,
+        phase_times_s=times,
         execution_dynamics=dynamics,
     )
     if identifier is not None:

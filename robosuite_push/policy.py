@@ -25,6 +25,7 @@ and an axis-angle orientation, rod down):
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -40,6 +41,7 @@ from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
 from robosuite_push.errors import SimulationFault
+from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.evaluate import make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
 from robosuite_push.search.methods import Method, StepContext
@@ -188,6 +190,9 @@ class VideoImitationPolicy:
         self._next_step = 0
         self._pending = None  # (snapshot before, action) of the push executed last, not yet taken in
         self._plan: Iterator[np.ndarray] = iter(())
+        #: Wall time of the policy's own work: ``approach`` (and re-contacts), ``search`` and
+        #: ``identification`` (:mod:`robosuite_push.phases`), seconds.
+        self.phases = PhaseTimer()
 
     @classmethod
     def from_settings(cls, demo: Any, settings=None) -> "VideoImitationPolicy":
@@ -247,9 +252,13 @@ class VideoImitationPolicy:
         if self._env is None:
             raise RuntimeError("reset(env) before act()")
         self.update()
+        fitted, start = self.phases.seconds["identification"], time.perf_counter()
         action = next(self._plan, None)
         if action is None:
             raise RuntimeError("the demo is done: every push has been returned")
+        # the identification's share of a push (its predictions) is counted to it, not the search
+        elapsed = time.perf_counter() - start - (self.phases.seconds["identification"] - fitted)
+        self.phases.add("search" if self.last.kind == "push" else "approach", elapsed)
         return action
 
     def update(self) -> None:
@@ -260,7 +269,8 @@ class VideoImitationPolicy:
         snapshot, action = self._pending
         self._pending = None
         if self.identifier is not None:
-            self.identifier.record(snapshot, action, self._env.box_pose)
+            with self.phases("identification"):
+                self.identifier.record(snapshot, action, self._env.box_pose)
 
     def state(self) -> dict[str, Any]:
         """Plain data to continue from (:meth:`reset` with ``state``), taken after a push has
@@ -361,11 +371,12 @@ class VideoImitationPolicy:
             raise SimulationFault(f"step {i}: every candidate push faulted in the search env "
                                   f"({evaluator.rejected})", step=i)
         if self.identifier is not None:
-            if not method.searches:
-                predicted = evaluator.predict(snapshot, best_action)
-            self.identifier.apply(np.zeros(3))
-            nominal_predicted = evaluator.predict(snapshot, best_action)
-            self.identifier.apply()
+            with self.phases("identification"):
+                if not method.searches:
+                    predicted = evaluator.predict(snapshot, best_action)
+                self.identifier.apply(np.zeros(3))
+                nominal_predicted = evaluator.predict(snapshot, best_action)
+                self.identifier.apply()
         self._pending = (snapshot, best_action)
         self._next_step = i + 1
         self.last = ActionInfo("push", i, self.push_axis, push=best_push,
@@ -376,12 +387,13 @@ class VideoImitationPolicy:
     def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push) -> np.ndarray:
         """Push ``i`` while the target rests: the rod waits behind the face's centre."""
         action = hold_action(pre_contact(box_pose, self.push_axis, self._geometry))
-        predicted = self.evaluator.predict(snapshot, action) if self.identifier is not None else np.full(7, np.nan)
-        nominal_predicted = np.full(7, np.nan)
+        predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
         if self.identifier is not None:
-            self.identifier.apply(np.zeros(3))
-            nominal_predicted = self.evaluator.predict(snapshot, action)
-            self.identifier.apply()
+            with self.phases("identification"):
+                predicted = self.evaluator.predict(snapshot, action)
+                self.identifier.apply(np.zeros(3))
+                nominal_predicted = self.evaluator.predict(snapshot, action)
+                self.identifier.apply()
         self._pending = (snapshot, action)
         self._next_step = i + 1
         self.last = ActionInfo("push", i, self.push_axis, push=push, predicted=predicted,

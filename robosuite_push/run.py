@@ -9,6 +9,7 @@ only once the run has finished.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from robosuite_push.imitation import ImitationConfig, ImitationResult, config_di
 from robosuite_push.outputs.files import write_json
 from robosuite_push.outputs.plots import plot_trajectory
 from robosuite_push.outputs.result import result_demo
+from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import METHODS, ConstantPush, make_method
 
@@ -138,6 +140,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     Returns:
         the metrics written to ``metrics.json``, and the runs by method name.
     """
+    started = time.perf_counter()
     demo_path, out = Path(demo_path), Path(out)
     check_output(out, force or resume)
     if source_video is not None and not Path(source_video).is_file():
@@ -148,14 +151,19 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / CHECKPOINT
+    read_s = time.perf_counter() - started
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,
                      resume=resume)
     runs = {settings.method: result}
+    phases = PhaseTimer(result.metrics["phase_times_s"])
+    phases.add("setup", read_s)  # reading and checking the demo
     if settings.baseline and settings.method != "baseline":
         baseline_config = dataclasses.replace(config, horizon=1, steer_gain=0.0, identification=None)
-        runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), baseline_config,
-                                   progress=progress)
+        with phases("baseline"):
+            runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), baseline_config,
+                                       progress=progress)
 
+    writing = time.perf_counter()
     metrics = dict(result.metrics)
     metrics.update(method=settings.method, samples=method.samples, seed=settings.seed, demo=str(demo_path),
                    settings=dataclasses.asdict(settings))
@@ -164,12 +172,15 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
 
     executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)})
     write_demo(out / "result.hdf5", executed)
-    write_json(out / "metrics.json", metrics)
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
                     {name: r.achieved for name, r in runs.items()},
                     title=f"{demo_path.name}: {settings.method}, seed {settings.seed}, gap {settings.gap}")
     if video:
         render_outputs(executed, demo_path, out, source_video)
+    # metrics.json last, with the time the other outputs took (its own few ms not counted)
+    phases.add("writing_outputs", time.perf_counter() - writing)
+    metrics["phase_times_s"] = phases.seconds
+    write_json(out / "metrics.json", metrics)
     checkpoint.unlink(missing_ok=True)
     return metrics, runs
 

@@ -8,7 +8,9 @@ Figures (medians over repeats; paths interleaved so a busy machine slows all ali
   env.step, the compiled fast path, and the fast path with 1 and 2 workers on batches;
 - tag detection frames/s on the real video's frames against pupil-apriltags (the AprilTag 3 C
   library) on the same decoded frames — decoding is timed separately;
-- wall time of imitate.py on the default demo at its default settings, and the demo's length;
+- wall time of imitate.py on the default demo at its default settings, and the demo's length,
+  with ``--identify`` beside it (interleaved repeats), and each run's wall time per phase
+  (metrics.json's ``phase_times_s``);
 - peak memory (RSS) of the process running the search workers.
 """
 
@@ -206,26 +208,51 @@ def detector_throughput(repeats: int) -> dict:
     return out
 
 
-def imitate_wall_time() -> dict:
-    """Wall time of ``scripts/imitate.py`` on the default demo at its default settings, and of
-    the same with ``--identify``, run one after the other."""
+#: The runs :func:`imitate_wall_time` times: ``scripts/imitate.py`` and these options.
+IMITATE_RUNS = {"default": [], "identify": ["--identify"]}
+
+
+def imitate_command(extra: list[str]) -> str:
+    """The command line of one timed run, as BENCHMARKS.md shows it."""
+    return " ".join(["python scripts/imitate.py --out DIR --force --no-progress", *extra])
+
+
+def imitate_wall_time(repeats: int = 3) -> dict:
+    """Wall time of ``scripts/imitate.py`` (the whole command) on the default demo at its default
+    settings and of the same with ``--identify``, interleaved ``repeats`` times (medians; the
+    ratio is the median of each pair's), and the phases of each run's wall time (metrics.json's
+    ``phase_times_s``, the median run's) with what the process spent outside them (start-up,
+    imports)."""
+    import statistics
+
     from robosuite_push.demo.io import read_demo
 
     demo = read_demo(ROOT / "demos" / "default.hdf5")
-    walls, metrics = {}, {}
-    for name, extra in (("default", []), ("identify", ["--identify"])):
-        out_dir = Path("/tmp") / f"robosuite_push_bench_{os.getpid()}_{name}"
-        start = time.perf_counter()
-        proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "imitate.py"), "--out", str(out_dir),
-                               "--force", "--no-progress", *extra], capture_output=True, text=True)
-        walls[name] = time.perf_counter() - start
-        if proc.returncode != 0:
-            raise RuntimeError(f"imitate.py {' '.join(extra)} failed: {proc.stderr.strip()[-500:]}")
-        metrics[name] = json.loads((out_dir / "metrics.json").read_text())
+    walls: dict[str, list[float]] = {name: [] for name in IMITATE_RUNS}
+    metrics: dict[str, list[dict]] = {name: [] for name in IMITATE_RUNS}
+    for _ in range(repeats):
+        for name, extra in IMITATE_RUNS.items():
+            out_dir = Path("/tmp") / f"robosuite_push_bench_{os.getpid()}_{name}"
+            start = time.perf_counter()
+            proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "imitate.py"), "--out", str(out_dir),
+                                   "--force", "--no-progress", *extra], capture_output=True, text=True)
+            walls[name].append(time.perf_counter() - start)
+            if proc.returncode != 0:
+                raise RuntimeError(f"imitate.py {' '.join(extra)} failed: {proc.stderr.strip()[-500:]}")
+            metrics[name].append(json.loads((out_dir / "metrics.json").read_text()))
     child_rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    m = metrics["default"]
-    return {"imitate_default_wall_s": walls["default"], "imitate_identify_wall_s": walls["identify"],
-            "identify_simulated_steps": metrics["identify"]["candidate_evaluations"],
+    median = {name: statistics.median(w) for name, w in walls.items()}
+    phases = {}
+    for name, ws in walls.items():
+        k = sorted(range(len(ws)), key=ws.__getitem__)[len(ws) // 2]  # the median run
+        times = dict(metrics[name][k]["phase_times_s"])
+        times["process"] = ws[k] - sum(times.values())  # start-up, imports, reading the options
+        phases[name] = {"wall_s": ws[k], **times}
+    m = metrics["default"][0]
+    return {"imitate_default_wall_s": median["default"], "imitate_identify_wall_s": median["identify"],
+            "identify_to_default_ratio": statistics.median(i / d for i, d in zip(walls["identify"], walls["default"])),
+            "imitate_walls_s": walls, "repeats": repeats, "phases": phases,
+            "identify_simulated_steps": metrics["identify"][0]["candidate_evaluations"],
             "default_demo_duration_s": demo.duration,
             "imitate_metrics": {**{k: m[k] for k in ("mean_position_error_cm", "mean_yaw_error_deg",
                                                       "candidate_evaluations") if k in m},
@@ -283,6 +310,8 @@ def main() -> int:
     parser.add_argument("--json", help="also write the figures as JSON here")
     parser.add_argument("--markdown", default=str(ROOT / "BENCHMARKS.md"), help="BENCHMARKS.md to write")
     parser.add_argument("--quick", action="store_true", help="fewer repeats, no imitate.py run")
+    parser.add_argument("--imitate-repeats", type=int, default=3, metavar="N",
+                        help="interleaved runs of imitate.py and imitate.py --identify (3)")
     parser.add_argument("--batch", type=int, default=0, metavar="JOBS",
                         help="also time batches of JOBS default jobs on 1 and 2 Ray workers (needs the ray extra; "
                              "≈ JOBS × 15 s)")
@@ -292,7 +321,7 @@ def main() -> int:
     evals = evaluation_throughput(repeats)
     workers = worker_throughput(repeats)
     detect = detector_throughput(repeats)
-    imitate = {} if args.quick else imitate_wall_time()
+    imitate = {} if args.quick else imitate_wall_time(args.imitate_repeats)
     batch = batch_throughput(args.batch) if args.batch else None
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     eps = evals["evals_per_s"]
@@ -312,10 +341,12 @@ def main() -> int:
         "decode_fps": detect["decode_fps"],
         "imitate_default_wall_s": imitate.get("imitate_default_wall_s"),
         "imitate_identify_wall_s": imitate.get("imitate_identify_wall_s"),
-        "identify_to_default_ratio": (imitate["imitate_identify_wall_s"] / imitate["imitate_default_wall_s"]
-                                      if imitate else None),
+        "identify_to_default_ratio": imitate.get("identify_to_default_ratio"),
         "identify_simulated_steps": imitate.get("identify_simulated_steps"),
         "default_demo_duration_s": imitate.get("default_demo_duration_s"),
+        "imitate_default_wall_s / default_demo_duration_s": (
+            imitate["imitate_default_wall_s"] / imitate["default_demo_duration_s"] if imitate else None),
+        "imitate_repeats": imitate.get("repeats"),
         "peak_rss_mb_per_worker": workers["rss_per_worker_mb"],
         "first_worker_rss_mb": workers["rss_first_worker_mb"],
         "process_peak_rss_mb": peak_rss_mb,
@@ -335,7 +366,36 @@ def main() -> int:
     write_markdown(Path(args.markdown), figures, imitate)
     for key, value in figures.items():
         print(f"{key:28s} {value:.3f}" if isinstance(value, float) else f"{key:28s} {value}")
+    for name, times in imitate.get("phases", {}).items():
+        print(f"phases of {name:19s} " + " ".join(f"{k} {v:.2f}" for k, v in times.items()))
     return 0
+
+
+#: Rows of BENCHMARKS.md's phase table: (key in phase_times_s, what it is).
+PHASE_ROWS = (
+    ("process", "process start: imports, options (the command's wall time less the rest)"),
+    ("setup", "setup: reading and checking the demo, building the execution and search envs"),
+    ("approach", "approach: the rod's way to the box (choosing and executing those actions)"),
+    ("search", "search: choosing each push (candidates simulated in the search envs)"),
+    ("execution", "execution: the pushes executed in the execution env"),
+    ("identification", "identification: the fit, and the one-step predictions it reports"),
+    ("checkpoints", "checkpoints: the run's progress written after every push"),
+    ("writing_outputs", "writing outputs: result.hdf5, trajectory.png, metrics.json"),
+    ("other", "other: bookkeeping, metrics"),
+)
+
+
+def phase_section(imitate: dict) -> str:
+    """BENCHMARKS.md's table of the phases of the two timed runs (the median run of each)."""
+    phases = imitate.get("phases")
+    if not phases:
+        return "Not measured in this run (`--quick`)."
+    d, i = phases["default"], phases["identify"]
+    rows = [f"| {label} | {d.get(key, 0.0):.2f} s | {100 * d.get(key, 0.0) / d['wall_s']:.0f} % "
+            f"| {i.get(key, 0.0):.2f} s | {100 * i.get(key, 0.0) / i['wall_s']:.0f} % |" for key, label in PHASE_ROWS]
+    return "\n".join([
+        "| phase | default | share | `--identify` | share |", "|---|---:|---:|---:|---:|", *rows,
+        f"| **the command, wall time** | **{d['wall_s']:.2f} s** | 100 % | **{i['wall_s']:.2f} s** | 100 % |"])
 
 
 def batch_section(f: dict) -> str:
@@ -359,15 +419,20 @@ def write_markdown(path: Path, f: dict, imitate: dict) -> None:
     def fmt(v, spec=".0f"):
         return "n/a" if v is None else format(v, spec)
 
-    ratio = f["imitate_default_wall_s"] / f["default_demo_duration_s"] if f["imitate_default_wall_s"] else None
+    ratio = f["imitate_default_wall_s / default_demo_duration_s"]
+    on = f"Machine: {f['machine']}."
     text = f"""# Benchmarks
 
-Measured by `python scripts/benchmark.py --json bench.json --batch 8` (after `make venv` and
-`.venv/bin/pip install -e ".[benchmark]"`, or `make benchmark`), on: {f['machine']}.
-Every figure is a median over {f['repeats']} repeats taken side by side in one run.
+Every figure here comes from one run of `python scripts/benchmark.py --json bench.json --batch 8`
+(after `make venv` and `.venv/bin/pip install -e ".[benchmark]"`; or `make benchmark`), which writes
+this file; each section names the command or function it times. {on}
+The figures that a section says are medians come from repeats taken side by side (interleaved),
+so a busy machine slows all alike.
 
 ## Candidate evaluation
 
+Timed by `robosuite_push.search.fast_step.measure` (and the evaluator's `evaluate` for the worker
+rows), medians over {f['repeats']} interleaved repeats. {on}
 One evaluation: restore the execution env's snapshot, simulate one control step (25 physics
 substeps) of one candidate, read the box pose. The physics limit is the same restore plus 25
 `mj_step` calls with no controller.
@@ -382,6 +447,9 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 
 ## Tag detection (real video, 640×480, {f['detector_fps'] and 200} frames)
 
+Timed by `detector_throughput` in `scripts/benchmark.py` on the decoded frames of
+`../shared/data/real_straight/pushing_straight.mp4`, medians over {f['repeats']} interleaved repeats. {on}
+
 | detector | frames/s |
 |---|---:|
 | ours (tags tracked where predicted, edge-fitted corners, every tag of the box, with pose) | {fmt(f['detector_fps'])} |
@@ -391,11 +459,15 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 
 ## End to end
 
+`{imitate_command([])}` (the default demo, default settings: `paper`, 100 candidates per step)
+and `{imitate_command(['--identify'])}`, each timed as a whole command, the two interleaved
+{imitate.get('repeats', '?')} times: medians (the ratio is the median of the pairs' ratios). {on}
+
 | figure | value |
 |---|---:|
 | `imitate.py` on the default demo, default settings, wall time | {fmt(f['imitate_default_wall_s'], '.1f')} s |
 | the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
-| wall time / demo duration | {fmt(ratio, '.2f')} |
+| wall time / demo duration (`imitate_default_wall_s / default_demo_duration_s`) | {fmt(ratio, '.2f')} |
 | the same with `--identify`, wall time | {fmt(f['imitate_identify_wall_s'], '.1f')} s |
 | `--identify` / default | {fmt(f['identify_to_default_ratio'], '.2f')}× |
 | control steps simulated in the search envs, default / `--identify` | {fmt(imitate.get('imitate_metrics', {}).get('candidate_evaluations'))} / {fmt(f['identify_simulated_steps'])} |
@@ -409,7 +481,17 @@ only its env. (A process per worker would carry robosuite's whole import, ~0.7 G
 
 Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
 
+### Where a run's time goes
+
+The same two commands, the median run of each: its wall time by phase, from `phase_times_s` in
+its metrics.json (`robosuite_push/phases.py`: wall time per phase, taken once per action or
+file). "Process start" is the command's wall time less everything the run itself timed. {on}
+
+{phase_section(imitate)}
+
 ## Batch throughput
+
+{on}
 
 {batch_section(f)}
 """
