@@ -156,6 +156,65 @@ class SerialEvaluator:
         self.restore(snapshot)
         return self.step(action, sync=False)
 
+    def simulate(self, snapshot: Snapshot, pushes: list[Push] = (), paths: np.ndarray | None = None,
+                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Simulate candidates from ``snapshot`` for ``horizon`` control steps each; no cost.
+
+        Args:
+            snapshot: the execution env's state now.
+            pushes: force pushes, each held relative to the box (as :meth:`evaluate` does).
+            paths: (M, H, 3) end-effector goal positions per step, world frame, metres (pushes by
+                position, :mod:`robosuite_push.control.ride`; the rod held down).
+            horizon: H.
+
+        Returns:
+            poses: (N + M, H, 7) the box after every step (pushes first, then paths).
+            actions: (N + M, 6) each candidate's first OSC action.
+            ok: (N + M,) False where the simulation faulted (see :meth:`evaluate`; counted in
+                :attr:`rejected`).
+        """
+        paths = np.zeros((0, horizon, 3)) if paths is None else np.asarray(paths, dtype=float)
+        n, m = len(pushes), len(paths)
+        poses, actions, ok = np.empty((n + m, horizon, 7)), np.empty((n + m, 6)), np.ones(n + m, dtype=bool)
+        if n:
+            if self.stepper is None:
+                raise NotImplementedError("simulate: force pushes need the compiled stepper (fast=True)")
+            from robosuite_push.search.fast_step import FAULTS, PushArrays
+
+            batch = PushArrays(
+                contacts=np.array([p.contact for p in pushes], dtype=float),
+                normals=np.array([p.normal for p in pushes], dtype=float),
+                directions=np.array([p.normal if p.direction is None else p.direction for p in pushes], dtype=float),
+                forces=np.array([p.f for p in pushes], dtype=float),
+                rod_radius=ROD_RADIUS, site_z=self.geometry.site_z, rotvec=DOWN_ROTVEC)
+            _, goals, _, codes, simulated = self.stepper.push_batch(snapshot, batch, np.zeros((horizon, 7)), 0.0,
+                                                                    self._limits, poses=poses[:n])
+            self.evaluations += simulated
+            actions[:n] = np.concatenate([goals, np.tile(DOWN_ROTVEC, (n, 1))], axis=1)
+            ok[:n] = codes == 0
+            for code in codes[codes > 0]:
+                self.rejected[FAULTS[code]] = self.rejected.get(FAULTS[code], 0) + 1
+        warnings = self.env.sim.data._data.warning
+        for k in range(m):
+            sequence = np.concatenate([paths[k], np.tile(DOWN_ROTVEC, (horizon, 1))], axis=1)
+            actions[n + k] = sequence[0]
+            self.restore(snapshot)
+            before = int(warnings.number.sum())
+            if self.stepper is not None:
+                poses[n + k] = self.stepper.rollout(sequence)
+                self.evaluations += horizon
+            else:
+                for h in range(horizon):
+                    poses[n + k, h] = self.step(sequence[h])
+            reasons = [fault(pose, self._rest_z, self._table_half, self._table_xy) for pose in poses[n + k]]
+            reason = next((r for r in reasons if r is not None), None)
+            if reason is None and int(warnings.number.sum()) > before:
+                reason = "mujoco_warning"
+            if reason is not None:
+                ok[n + k] = False
+                self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return poses, actions, ok
+
     def set_dynamics(self, mass: float, box_friction: float, table_friction: float | None = None) -> None:
         """Set the search env's box mass (kg) and the box's and table's sliding friction
         (``table_friction`` default: the box's; with the table's contact priority, which
@@ -235,6 +294,20 @@ class ParallelEvaluator:
         worker's :class:`SerialEvaluator` and search env), results in order."""
         return [out for part in self._split(lambda w, chunk: [fn(w, item) for item in chunk], items)
                 for out in part]
+
+    def simulate(self, snapshot: Snapshot, pushes: list[Push] = (), paths: np.ndarray | None = None,
+                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`SerialEvaluator.simulate`, pushes and paths split among the workers."""
+        paths = np.zeros((0, horizon, 3)) if paths is None else np.asarray(paths, dtype=float)
+        items = [("push", p) for p in pushes] + [("path", q) for q in paths]
+
+        def run(worker, chunk):
+            mine = [p for kind, p in chunk if kind == "push"]
+            theirs = np.array([q for kind, q in chunk if kind == "path"]).reshape(-1, horizon, 3)
+            return worker.simulate(snapshot, mine, theirs, horizon)
+
+        parts = self._split(run, items)
+        return tuple(np.concatenate([part[j] for part in parts]) for j in range(3))
 
     def restore(self, snapshot: Snapshot) -> None:
         self.workers[0].restore(snapshot)

@@ -462,23 +462,27 @@ def _box_fault(pose, rest_z, table_xy, table_half, cos_tilt) -> int:
 def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, site_xpos, site_xmat, qM, ctrl,
                 sid, dofs, qadr, acts, lo, hi, goal_ori, kp, kd, q0, uncouple, rel_tol, ws, jacp, jacr, mfull, tau,
                 box_adr, box_vadr, warnings, press0, vel0, contacts, normals, directions, forces, rod_radius,
-                site_z, targets, target_vel, w_l, w_v, rest_z, table_xy, table_half, cos_tilt, costs, goals, outcomes,
-                codes) -> int:
-    """Evaluate N pushes from one state, each held for H = len(targets) control steps.
+                site_z, targets, target_vel, w_l, w_v, w_yaw, step_w, rest_z, table_xy, table_half, cos_tilt, costs,
+                goals, outcomes, poses, codes) -> int:
+    """Evaluate N push sequences from one state, each H = len(targets) control steps long.
 
     Per push ``k``: ``mj_setState(physics)``; then at each step the IK of
     :func:`robosuite_push.control.ik.push_action` — the rod's axis ``rod_radius`` behind the
     contact along the normal at height ``site_z``, plus the press offset ``(Λ⁻¹ F + kd v) / kp`` —
-    a control step, the fault check and eq. 3 against ``targets[h]``. Step 0 uses the state's
-    ``press0`` (Λ⁻¹, (3, 3)) and ``vel0`` (end-effector velocity, (3,)); later steps move the
-    contact, normal and direction with the box (:meth:`~robosuite_push.control.ik.Push.moved_with`)
-    and read Λ⁻¹ and v from the last substep, as the controller's synced state holds them.
+    a control step, the fault check and the cost against ``targets[h]``. Step 0 uses the
+    state's ``press0`` (Λ⁻¹, (3, 3)) and ``vel0`` (end-effector velocity, (3,)); later steps move
+    the step's contact, normal and direction with the box since the start
+    (:meth:`~robosuite_push.control.ik.Push.moved_with`) and read Λ⁻¹ and v from the last
+    substep, as the controller's synced state holds them.
 
-    Inputs: ``contacts``, ``normals``, ``directions`` (N, 3) world frame, m and unit vectors;
-    ``forces`` (N,) N; ``targets`` (H, 7); ``target_vel`` (H, 3) the targets' velocities, m/s,
-    weighted by ``w_v`` (s) in the cost. Outputs (written): ``costs`` (N,) (``inf`` on a fault),
-    ``goals`` (N, 3) step 0's goal position, ``outcomes`` (N, 7) the box after step 0, ``codes``
-    (N,) fault codes. Returns the number of control steps simulated.
+    Inputs: ``contacts``, ``normals``, ``directions`` (N, H, 3) world frame at the start, m and
+    unit vectors; ``forces`` (N, H) N (a push held for H steps repeats its row); ``targets``
+    (H, 7); ``target_vel`` (H, 3) the targets' velocities, m/s. The cost of a step is
+    ``step_w[h] (‖p − p*‖ + w_l (1 − |q·q*|) + w_yaw θ + w_v ‖v − v*‖)``, θ the angle between
+    the orientations (rad). Outputs (written): ``costs`` (N,) (``inf`` on a fault), ``goals``
+    (N, 3) step 0's goal position, ``outcomes`` (N, 7) the box after step 0, ``poses`` (N, H, 7)
+    the box after every step (rows after a fault repeat the last pose), ``codes`` (N,) fault
+    codes. Returns the number of control steps simulated.
     """
     n_push, horizon = contacts.shape[0], targets.shape[0]
     vec, Lsub = ws[_VEC], ws[_LSUB]
@@ -502,7 +506,7 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
         for h in range(horizon):
             if h == 0:
                 for i in range(3):
-                    c[i], nrm[i], d[i] = contacts[k, i], normals[k, i], directions[k, i]
+                    c[i], nrm[i], d[i] = contacts[k, 0, i], normals[k, 0, i], directions[k, 0, i]
             else:  # the push held relative to the box: turn = R_now R_startᵀ
                 _quat_matrix(pose[3:7], r1)
                 for i in range(3):
@@ -512,16 +516,16 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
                             s += r1[i, m] * r0[j, m]
                         turn[i, j] = s
                 for i in range(3):
-                    rel[i] = contacts[k, i] - start[i]
+                    rel[i] = contacts[k, h, i] - start[i]
                 for i in range(3):
                     sc, sn, sd = pose[i], 0.0, 0.0
                     for j in range(3):
                         sc += turn[i, j] * rel[j]
-                        sn += turn[i, j] * normals[k, j]
-                        sd += turn[i, j] * directions[k, j]
+                        sn += turn[i, j] * normals[k, h, j]
+                        sd += turn[i, j] * directions[k, h, j]
                     c[i], nrm[i], d[i] = sc, sn, sd
             for i in range(3):
-                rel[i] = forces[k] * d[i]  # the force vector, N
+                rel[i] = forces[k, h] * d[i]  # the force vector, N
             for i in range(3):
                 s = 0.0
                 for j in range(3):
@@ -538,6 +542,9 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
             simulated += 1
             for i in range(7):
                 pose[i] = qpos[box_adr + i]
+            for hh in range(h, horizon):
+                for i in range(7):
+                    poses[k, hh, i] = pose[i]
             if h == 0:
                 for i in range(7):
                     outcomes[k, i] = pose[i]
@@ -557,12 +564,15 @@ def _push_batch(mj, m_ptr, d_ptr, physics, spec, n_sub, qpos, qvel, qfrc_bias, s
                 dist += (pose[i] - targets[h, i]) ** 2
             for i in range(4):
                 dot += pose[3 + i] * targets[h, 3 + i]
-            costs[k] += np.sqrt(dist) + w_l * (1.0 - abs(dot))
+            step_cost = np.sqrt(dist) + w_l * (1.0 - abs(dot))
+            if w_yaw != 0.0:
+                step_cost += w_yaw * 2.0 * np.arccos(min(1.0, abs(dot)))
             if w_v != 0.0:
                 dv = 0.0
                 for i in range(3):
                     dv += (qvel[box_vadr + i] - target_vel[h, i]) ** 2
-                costs[k] += w_v * np.sqrt(dv)
+                step_cost += w_v * np.sqrt(dv)
+            costs[k] += step_w[h] * step_cost
     return simulated
 
 
@@ -832,8 +842,9 @@ class FastStepper:
         return np.array(self._box[:H])
 
     def push_batch(self, snapshot: Snapshot, pushes: "PushArrays", targets: np.ndarray, w_l: float,
-                   limits: "FaultLimits", target_vel: np.ndarray | None = None,
-                   w_v: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+                   limits: "FaultLimits", target_vel: np.ndarray | None = None, w_v: float = 0.0,
+                   w_yaw: float = 0.0, step_weights: np.ndarray | None = None,
+                   poses: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """Evaluate N pushes from ``snapshot``, IK and all, in one compiled call that releases
         the GIL (so workers in threads run in parallel).
 
@@ -844,12 +855,16 @@ class FastStepper:
         Args:
             snapshot: the state every push starts from (its controller state gives step 0's
                 press offset).
-            pushes: the N pushes as arrays.
-            targets: (H, 7) the targets of the H steps each push is held for.
+            pushes: the N pushes as arrays: each held for the H steps, or (rows (N, H, ...)) a
+                sequence of H pushes given in the world frame of the start and moved with the box.
+            targets: (H, 7) the targets of the H steps.
             w_l: orientation weight of eq. 3.
             limits: when a simulated box pose counts as a fault.
             target_vel: (H, 3) the targets' velocities, m/s (default zeros).
             w_v: weight of the box's velocity error ``‖v − v*‖`` in the cost, seconds (0: eq. 3).
+            w_yaw: weight of the angle between the box's and the target's orientation, m/rad.
+            step_weights: (H,) weight of each step's cost (default ones).
+            poses: if given, (N, H, 7) filled with the box after every step of each push.
 
         Returns:
             costs (N,) eq. 3 summed over the steps, ``inf`` on a fault; goals (N, 3) step 0's
@@ -865,8 +880,15 @@ class FastStepper:
         state = snapshot.controllers[self.snapshot_index]
         self.initial_joint[:] = state["initial_joint"]
         press, velocity = press_terms(state["J_pos"], state["mass_matrix"], state["ref_pos_vel"])
-        n = len(pushes.forces)
+        n, horizon = len(pushes.forces), len(targets)
         costs, goals, outcomes, codes = np.empty(n), np.empty((n, 3)), np.empty((n, 7)), np.zeros(n, dtype=np.int64)
+        poses = np.empty((n, horizon, 7)) if poses is None else poses
+        step_weights = np.ones(horizon) if step_weights is None else np.ascontiguousarray(step_weights, dtype=float)
+        per_step = lambda a, width: np.ascontiguousarray(  # noqa: E731  (N, H, width), a held push repeated
+            np.repeat(a.reshape(n, 1, width), horizon, axis=1) if a.ndim == (1 if width == 1 else 2)
+            else a.reshape(n, horizon, width), dtype=float)
+        contacts, normals, directions = (per_step(a, 3) for a in (pushes.contacts, pushes.normals, pushes.directions))
+        forces = per_step(pushes.forces, 1).reshape(n, horizon)
         qpos, qvel, bias, sxpos, sxmat, qM, ctrl = self._views
         simulated = _push_batch(
             _MJ_FUNCS, self.model._address, self.data._address, snapshot.physics, int(PHYSICS_STATE),
@@ -874,9 +896,10 @@ class FastStepper:
             self.actuators, self.ctrl_low, self.ctrl_high, self._orientation(pushes.rotvec), self.kp, self.kd,
             self.initial_joint,
             self.uncouple, self.pivot_fallback, self._ws, self._jacp, self._jacr, self._mfull, self._tau,
-            self.box_qpos_adr, self.box_qvel_adr, self._warnings, press, velocity, pushes.contacts, pushes.normals,
-            pushes.directions, pushes.forces, pushes.rod_radius, pushes.site_z,
-            np.ascontiguousarray(targets, dtype=float), target_vel, float(w_l), float(w_v), limits.rest_z, limits.table_xy, limits.table_half, limits.cos_tilt, costs, goals, outcomes, codes)
+            self.box_qpos_adr, self.box_qvel_adr, self._warnings, press, velocity, contacts, normals,
+            directions, forces, pushes.rod_radius, pushes.site_z, targets, target_vel, float(w_l), float(w_v),
+            float(w_yaw), step_weights, limits.rest_z, limits.table_xy, limits.table_half, limits.cos_tilt, costs,
+            goals, outcomes, poses, codes)
         return costs, goals, outcomes, codes, int(simulated)
 
     def sync_controller(self) -> None:
