@@ -244,11 +244,13 @@ def imitate(
     metrics: dict[str, Any] = summary(achieved[1:], target_poses[1:])
     pushes = np.flatnonzero(~a["held"])
     first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
+    infeasible = _infeasible_steps(env_info, achieved, target_poses, a["push_axes"], pushes)
     metrics.update(pre_push_motion(achieved[first], target_poses[0]))
     metrics.update(
         steps=steps,
         approach_steps=run.approach_steps,
         rest_steps=int(a["held"].sum()),
+        infeasible_steps=infeasible,
         face_switches=int(np.count_nonzero(np.diff(np.concatenate([[policy.start_axis], a["push_axes"]])))),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
@@ -265,6 +267,28 @@ def imitate(
         directions=a["directions"], costs=a["costs"], predicted=a["predicted"], execution_dynamics=dynamics,
         metrics=metrics, held=a["held"],
     )
+
+
+#: The rod's own sliding friction (``env/assets/push_rod.xml``); against the box MuJoCo takes the larger.
+_ROD_FRICTION = 0.3
+#: Control steps ahead the wanted motion of a step is taken to (:func:`_infeasible_steps`).
+_WANTED_AHEAD = 2
+
+
+def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: np.ndarray, push_axes: np.ndarray,
+                      pushes: np.ndarray) -> int:
+    """How many pushes were asked for a motion the rod cannot make from its face: the box from
+    where it was to the target two steps on, outside the face's motion cone by the
+    quasi-static model (:func:`~robosuite_push.control.mechanics.wanted_motion_feasible`;
+    friction cone of the rod–box contact's nominal coefficient)."""
+    from robosuite_push.control.mechanics import wanted_motion_feasible
+    from robosuite_push.env.factory import CONTROL_FREQ
+
+    scene = SceneConfig.from_dict(env_info["scene"])
+    mu = env_info.get("pusher_friction") or max(float(scene.box_friction[0]), _ROD_FRICTION)
+    last = len(targets) - 1
+    return int(sum(not wanted_motion_feasible(achieved[i], targets[min(i + _WANTED_AHEAD, last)], int(push_axes[i]),
+                                              scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))
 
 
 def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
