@@ -177,6 +177,8 @@ class VideoImitationPolicy:
         self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
         self.evaluator = make_evaluator(lambda: StateCloningWrapper(make_env(env_info)), config.workers,
                                         self._geometry, config.w_l, config.horizon, fast=config.fast, w_v=config.w_v)
+        arm = unwrap(self.evaluator.env).robots[0].composite_controller.part_controllers["right"]
+        self._lag = np.asarray(arm.kd[:3], dtype=float) / np.asarray(arm.kp[:3], dtype=float)  # s
         self.identifier = None
         if config.identification is not None:
             self.identifier = OnlineIdentifier(self.evaluator, read_dynamics(self.evaluator.env),
@@ -204,7 +206,8 @@ class VideoImitationPolicy:
         if not isinstance(demo, Demo):
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
-        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
+                             demo.target_poses)
         return cls(demo, method, settings.imitation_config())
 
     @property
@@ -305,6 +308,8 @@ class VideoImitationPolicy:
             if face != self.push_axis:
                 yield from self._recontact(i, box_pose, face)
                 self.push_axis, box_pose = face, env.box_pose
+                if hasattr(self.method, "new_face"):  # what it carries of the old face's contact
+                    self.method.new_face()
         yield self._push(i, box_pose)
 
     def _approach(self) -> Iterator[np.ndarray]:
@@ -340,11 +345,23 @@ class VideoImitationPolicy:
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
                           normal=normal, tangent=tangent,
-                          face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]))
-        method.begin(ctx, self._rng)
+                          face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]),
+                          push_axis=self.push_axis, box_size=tuple(self._box_size), targets=targets[i:],
+                          velocities=self._target_vel[i:], rod=self._eef(), lag=self._lag, site_z=self._geometry.site_z,
+                          control_freq=CONTROL_FREQ)
         best_push, best_action, best_cost = None, None, np.inf
         predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
-        while pushes := method.ask():
+        planned = hasattr(method, "plan")
+        if planned:  # a planner simulates its own candidates
+            try:
+                choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: evaluator.simulate(
+                    snapshot, pushes, paths, horizon))
+            except RuntimeError as err:
+                raise SimulationFault(f"step {i}: {err} ({evaluator.rejected})", step=i) from None
+            best_push, best_action, best_cost, predicted = choice.push, choice.action, choice.cost, choice.predicted
+        else:
+            method.begin(ctx, self._rng)
+        while not planned and (pushes := method.ask()):
             if not method.searches:
                 best_push, best_action = pushes[0], push_action(env, pushes[0], self._geometry)
                 continue

@@ -7,8 +7,8 @@ import pytest
 
 from robosuite_push.control.ik import face_frame
 from robosuite_push.imitation import target_velocities
-from robosuite_push.search.methods import (CEMSearch, CMASearch, ConstantPush, PaperSearch, PushParameterization,
-                                           StepContext, make_method)
+from robosuite_push.search.methods import (DEFAULT_SAMPLES, CEMSearch, CMASearch, ConstantPush, PaperSearch,
+                                           PushParameterization, PushPlanner, StepContext, make_method)
 
 
 @pytest.fixture
@@ -31,8 +31,11 @@ def test_force_cost_is_a_penalty_per_newton(name, ctx):
 
 
 def test_make_method_defaults():
-    assert make_method("paper").samples == 30  # the report's N
-    assert make_method("paper", 100).samples == 100
+    assert PaperSearch().samples == 30  # the report's N
+    assert make_method("paper").samples == 100 == DEFAULT_SAMPLES["paper"]  # imitate.py's
+    assert make_method("paper", 12).samples == 12
+    assert isinstance(make_method("plan"), PushPlanner) and make_method("plan").samples == DEFAULT_SAMPLES["plan"]
+    assert make_method("plan", 42).samples == 42  # 10 offsets at 4 depths, and 2 slants
     assert isinstance(make_method("cem", 20), CEMSearch) and isinstance(make_method("cma"), CMASearch)
     assert isinstance(make_method("baseline", 50), ConstantPush)
     assert make_method("paper").force_cost == 0.0

@@ -8,7 +8,9 @@ executed. Methods:
 - :class:`PaperSearch` — the report's adaptive random search (eq. 4–6) in physical units;
 - :class:`CEMSearch` — the cross-entropy method over the :class:`PushParameterization`;
 - :class:`CMASearch` — CMA-ES through the ``cma`` package, over the same parameters;
-- :class:`ConstantPush` — the report's baseline: the same push every step, no search.
+- :class:`ConstantPush` — the report's baseline: the same push every step, no search;
+- :class:`~robosuite_push.search.planner.PushPlanner` — rides the rod on an aim pose (its own
+  module: it plans by simulating rides, not by ask/tell).
 
 CEM and CMA-ES search a small, well-scaled vector ``x ∈ [-1, 1]³`` (force, contact point
 along the face, push angle) and warm-start from the previous step's solution.
@@ -24,6 +26,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from robosuite_push.control.ik import Push
+from robosuite_push.search.planner import PushPlanner
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,15 @@ class StepContext:
         normal: (3,) inward unit normal of the pushed face (horizontal).
         tangent: (3,) unit vector along the face (horizontal), normal turned +90° about z.
         face_half_width: half the face's horizontal width, metres.
+        push_axis: the face pushed (signed box axis, ``+1`` = +x … ``-2`` = −y).
+        box_size: (3,) box extents, metres.
+        targets: (L, 7) the targets from step ``i`` on (row 0 is ``target_now``).
+        velocities: (L, 3) their linear velocities, m/s.
+        rod: (3,) the end-effector site's position now, world frame, metres.
+        lag: (3,) the controller's ``kd / kp`` per axis, seconds (how far it trails a moving goal
+            per m/s).
+        site_z: world height of the end-effector site while pushing, metres.
+        control_freq: control steps per second.
     """
 
     step: int
@@ -51,6 +63,14 @@ class StepContext:
     normal: np.ndarray
     tangent: np.ndarray
     face_half_width: float
+    push_axis: int = 1
+    box_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    targets: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    rod: np.ndarray | None = None
+    lag: np.ndarray | None = None
+    site_z: float = 0.0
+    control_freq: float = 20.0
 
 
 class Method(Protocol):
@@ -316,19 +336,46 @@ class ConstantPush:
         """Nothing to learn."""
 
 
-METHODS = {"paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
+METHODS = {"plan": PushPlanner, "paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
+
+#: Candidate evaluations per step of each method when none is asked for (``--samples``).
+DEFAULT_SAMPLES = {"plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100, "baseline": 1}
+
+#: ``auto`` pushes a demo whose target turns less than this over the whole run (degrees) with the
+#: report's search (``paper``), any other with the ride planner (``plan``).
+AUTO_TURN_DEG = 10.0
+
+
+def auto_method(target_poses: np.ndarray) -> str:
+    """``"paper"`` for a demo (T, 7) whose target turns less than :data:`AUTO_TURN_DEG`, else
+    ``"plan"``. On a push that hardly turns the report's force search holds the box's sideways
+    position best; a ride holds the yaw, which only a turning push needs."""
+    q = np.asarray(target_poses, dtype=float)[:, 3:7]
+    yaw = np.unwrap(np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
+    return "paper" if np.degrees(np.ptp(yaw)) < AUTO_TURN_DEG else "plan"
 
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
-                pusher_friction: float | None = None) -> Method:
-    """A method by its ``--method`` name, with ``samples`` evaluations per step if given and
-    ``force_cost`` (m/N) added to each candidate's cost. ``pusher_friction``: the rod's friction
+                pusher_friction: float | None = None, target_poses: np.ndarray | None = None) -> Method:
+    """A method by its ``--method`` name, with ``samples`` evaluations per step (default:
+    :data:`DEFAULT_SAMPLES`) and ``force_cost`` (m/N) added to each candidate's cost (force
+    pushes only). ``pusher_friction``: the rod's friction
     against the box if it is set (see ``PushBox``); CEM's and CMA-ES's push angle then stays
-    inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``."""
+    inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``.
+    ``"auto"`` is :func:`auto_method` of ``target_poses`` (T, 7)."""
+    if name == "auto":
+        if target_poses is None:
+            raise ValueError("make_method('auto') needs the demo's target poses")
+        name = auto_method(target_poses)
     cls = METHODS[name]
     if cls is ConstantPush:
         return cls()
-    kwargs: dict = {"samples": samples} if samples else {}
+    if cls is PushPlanner:  # samples: candidates per step, as contact offsets at every depth (+ the slants)
+        planner = PushPlanner()
+        if not samples:
+            return planner
+        return PushPlanner(offsets=max(1, round((samples - len(planner.laterals)) / len(planner.depths))))
+    kwargs: dict = {"samples": samples or DEFAULT_SAMPLES[name]}
     if cls is PaperSearch:
         return cls(force_cost=force_cost, **kwargs)
     max_angle = PushParameterization.max_angle
