@@ -35,9 +35,11 @@ class JobSettings:
     """Everything that decides a job's result besides the demo.
 
     Attributes:
-        method: ``paper``, ``cem``, ``cma`` or ``baseline``.
-        samples: candidate evaluations per step (``None``: the method's own default, the report's 30
-            for ``paper``).
+        method: ``auto`` (the default: ``paper`` for a push that hardly turns, else ``plan``,
+            :func:`~robosuite_push.search.methods.auto_method`), ``plan`` (the ride planner,
+            :mod:`robosuite_push.search.planner`), ``paper``, ``cem``, ``cma`` or ``baseline``.
+        samples: candidate evaluations per step (``None``: the method's own,
+            :data:`~robosuite_push.search.methods.DEFAULT_SAMPLES`).
         seed: seeds the execution env's dynamics and the search.
         gap: ``default``, ``strong`` or ``none``.
         horizon: control steps each candidate is scored over.
@@ -46,15 +48,16 @@ class JobSettings:
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
         force_cost: metres per newton of push force added to the search's cost (0: none).
         identify: fit the box's mass and friction online.
-        switch_faces: re-contact another face when the path leaves the pushed one's reach.
+        switch_faces: re-contact another face when the path leaves the pushed one's reach (the
+            baseline beside a run never does).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
         baseline: also run the baseline for comparison.
     """
 
-    method: str = "paper"
-    samples: int | None = 100
+    method: str = "auto"
+    samples: int | None = None
     seed: int = 0
     gap: str = "default"
     horizon: int = 1
@@ -63,13 +66,13 @@ class JobSettings:
     w_v: float = 0.05
     force_cost: float = 1e-5
     identify: bool = False
-    switch_faces: bool = False
+    switch_faces: bool = True
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
+        if self.method not in METHODS and self.method != "auto":
             raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHODS)})")
         if self.samples is not None and self.samples < 1:
             raise InputError(f"--samples: must be at least 1, got {self.samples}")
@@ -145,21 +148,23 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
     check_demo_reachable(demo, str(demo_path))
     config = settings.imitation_config()
-    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
+                         demo.target_poses)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / CHECKPOINT
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,
                      resume=resume)
-    runs = {settings.method: result}
-    if settings.baseline and settings.method != "baseline":
-        baseline_config = dataclasses.replace(config, horizon=1, steer_gain=0.0, identification=None)
+    runs = {method.name: result}
+    if settings.baseline and method.name != "baseline":
+        baseline_config = dataclasses.replace(config, horizon=1, steer_gain=0.0, identification=None,
+                                              face_switching=None)
         runs["baseline"] = imitate(demo.env_info, demo.target_poses, ConstantPush(), baseline_config,
                                    progress=progress)
 
     metrics = dict(result.metrics)
-    metrics.update(method=settings.method, samples=method.samples, seed=settings.seed, demo=str(demo_path),
+    metrics.update(method=method.name, samples=method.samples, seed=settings.seed, demo=str(demo_path),
                    settings=dataclasses.asdict(settings))
-    if "baseline" in runs and settings.method != "baseline":
+    if "baseline" in runs and method.name != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
     executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)})
@@ -167,7 +172,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     write_json(out / "metrics.json", metrics)
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
                     {name: r.achieved for name, r in runs.items()},
-                    title=f"{demo_path.name}: {settings.method}, seed {settings.seed}, gap {settings.gap}")
+                    title=f"{demo_path.name}: {method.name}, seed {settings.seed}, gap {settings.gap}")
     if video:
         render_outputs(executed, demo_path, out, source_video)
     checkpoint.unlink(missing_ok=True)

@@ -13,6 +13,7 @@ reported and the others go on; the exit status is 1 if any failed. Needs Ray
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -26,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
-METHODS = ("paper", "cem", "cma", "baseline")
+METHODS = ("auto", "plan", "paper", "cem", "cma", "baseline")
 
 
 def main() -> int:
@@ -34,17 +35,18 @@ def main() -> int:
     jobs = parser.add_argument_group("jobs: a job file, or the cross product of --demo, --method and --seed")
     jobs.add_argument("--jobs", metavar="FILE", help="JSON or YAML job file (see docs/batch.md)")
     jobs.add_argument("--demo", nargs="+", default=None, help="demo files (demos/default.hdf5)")
-    jobs.add_argument("--method", nargs="+", default=None, choices=METHODS, help="search methods (paper)")
+    jobs.add_argument("--method", nargs="+", default=None, choices=METHODS, help="search methods (auto)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
-    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (100)")
+    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (the method's own: plan 22, paper/cem/cma 100)")
     settings.add_argument("--horizon", type=positive_int, default=None, help="control steps per candidate (1)")
     settings.add_argument("--steer-gain", type=float, default=None, help="rad/m (0)")
     settings.add_argument("--w-l", type=float, default=None, help="orientation weight of eq. 3 (100)")
     settings.add_argument("--w-v", type=float, default=None, help="weight of the velocity error, s (0.05)")
     settings.add_argument("--force-cost", type=float, default=None, help="cost of push force, m/N (1e-5)")
     settings.add_argument("--identify", action="store_true", default=None, help="fit mass and friction online")
-    settings.add_argument("--switch-faces", action="store_true", default=None, help="re-contact other faces")
+    settings.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=None,
+                          help="re-contact other faces (on)")
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                           help="the rod's sliding friction against the box (the box's own)")
     settings.add_argument("--workers", type=positive_int, default=None,

@@ -14,6 +14,7 @@ written to DIR/demo.hdf5, and that demo is imitated.
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -30,7 +31,7 @@ from robosuite_push.demo.from_video import add_video_options, given_video_option
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 #: The demo --from-video makes, in the output folder.
 FROM_VIDEO_DEMO = "demo.hdf5"
-METHODS = ("paper", "cem", "cma", "baseline")
+METHODS = ("auto", "plan", "paper", "cem", "cma", "baseline")
 
 
 def demo_from_video_into(out: Path, args) -> Path:
@@ -58,18 +59,23 @@ def main() -> int:
     parser.add_argument("--demo", help="demo file (default: demos/default.hdf5)")
     parser.add_argument("--from-video", metavar="VIDEO",
                         help="make the demo from this video first (needs --camera; see video_to_demo.py)")
-    parser.add_argument("--method", default="paper", choices=METHODS, help="search method (paper)")
-    parser.add_argument("--samples", type=positive_int, default=100, help="candidate evaluations per step (100)")
-    parser.add_argument("--horizon", type=positive_int, default=1, help="control steps each candidate is scored over (1)")
-    parser.add_argument("--steer-gain", type=float, default=0.0, help="turn orientation targets towards the path, rad/m (0)")
+    parser.add_argument("--method", default="auto", choices=METHODS,
+                        help="auto (default: paper for a push that turns less than 10 deg, else plan), plan (the "
+                             "ride planner), paper (the report's random search), cem, cma, baseline")
+    parser.add_argument("--samples", type=positive_int, default=None,
+                        help="candidate evaluations per step (the method's own: plan 22, paper/cem/cma 100)")
+    parser.add_argument("--horizon", type=positive_int, default=1,
+                        help="control steps each candidate of paper/cem/cma is scored over (1)")
+    parser.add_argument("--steer-gain", type=float, default=0.0,
+                        help="turn orientation targets of paper/cem/cma towards the path, rad/m (0)")
     parser.add_argument("--w-l", type=float, default=100.0, help="orientation weight of eq. 3, m per unit (100)")
     parser.add_argument("--w-v", type=float, default=0.05,
                         help="weight of the box's velocity error in the cost, s (0.05; 0 = eq. 3 alone)")
     parser.add_argument("--force-cost", type=float, default=1e-5,
                         help="cost of push force, m/N (1e-5; 0 = eq. 3 alone)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
-    parser.add_argument("--switch-faces", action="store_true",
-                        help="back off and re-contact another face when the path leaves the pushed one's reach")
+    parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
+                        help="back off and re-contact another face when the path leaves the pushed one's reach (on)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help="the rod's sliding friction against the box, e.g. 0.1 for a PTFE tip "
                              "(default: the box's own, 0.5 nominal)")

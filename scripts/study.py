@@ -13,6 +13,7 @@ OUT/<name>.md and OUT/<name>.json.
 from __future__ import annotations
 
 import json
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -27,8 +28,9 @@ from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
 def main() -> int:
     parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
-    parser.add_argument("--methods", nargs="+", default=["paper", "baseline"], help="methods (paper baseline)")
-    parser.add_argument("--samples", nargs="+", type=positive_int, default=[30], help="evaluations per step (30)")
+    parser.add_argument("--methods", nargs="+", default=["plan", "baseline"], help="methods (plan baseline)")
+    parser.add_argument("--samples", nargs="+", type=positive_int, default=None,
+                        help="evaluations per step (default: each method's own, plan 22, paper/cem/cma 100)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="gap seeds (0-4)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="horizon of cem/cma (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0, help="steering gain of cem/cma, rad/m (0)")
@@ -36,7 +38,8 @@ def main() -> int:
     parser.add_argument("--w-v", type=float, default=0.05, help="weight of the velocity error, s (0.05; 0: eq. 3)")
     parser.add_argument("--force-cost", type=float, default=1e-5, help="cost of push force, m/N (1e-5; 0: eq. 3)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
-    parser.add_argument("--switch-faces", action="store_true", help="re-contact another face when the path asks")
+    parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
+                        help="re-contact another face when the path asks (on)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help="the rod's sliding friction against the box (default: the box's own)")
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
@@ -51,6 +54,11 @@ def main() -> int:
     from robosuite_push.demo.io import read_demo
     from robosuite_push.errors import InputError
     from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
+    from robosuite_push.search.methods import DEFAULT_SAMPLES, METHODS
+
+    unknown = [m for m in args.methods if m not in METHODS and m != "auto"]
+    if unknown:
+        raise InputError(f"--methods: unknown method {unknown[0]!r} (one of {', '.join(METHODS)})")
 
     # every check before any work, and before the output folder is made
     if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
@@ -71,7 +79,7 @@ def main() -> int:
     for demo in args.demos:
         for method in args.methods:
             searched = method in ("cem", "cma")
-            for samples in ([1] if method == "baseline" else args.samples):
+            for samples in ([1] if method == "baseline" else (args.samples or [DEFAULT_SAMPLES.get(method)])):
                 for seed in args.seeds:
                     settings = JobSettings(
                         method=method, samples=None if method == "baseline" else samples, seed=seed, gap=args.gap,
@@ -79,9 +87,9 @@ def main() -> int:
                         w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         pusher_friction=args.pusher_friction)
-                    tag = ("_id" if settings.identify else "") + ("_sw" if settings.switch_faces else "")
+                    tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
-                    folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}{tag}_s{seed}"
+                    folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     try:
         out.mkdir(parents=True, exist_ok=True)
