@@ -35,10 +35,11 @@ from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
-from robosuite_push.control.rest import RestGate, target_rests
+from robosuite_push.control.rest import RestGate, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
+from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import SimulationFault
 from robosuite_push.search.evaluate import make_evaluator
 from robosuite_push.search.identification import IdentificationConfig, OnlineIdentifier
@@ -340,8 +341,15 @@ class VideoImitationPolicy:
         env.set_target(targets[i + 1])
         snapshot = take_snapshot(env)
         centre, normal, tangent = face_frame(box_pose, self.push_axis, self._box_size)
-        if config.rest_gate is not None and method.searches and target_rests(targets[i:], box_pose, config.rest_gate):
-            return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal))
+        if config.rest_gate is not None and method.searches:
+            resting = rest_ahead(targets[i:], box_pose, config.rest_gate)
+            if resting > config.rest_gate.lookahead:  # behind the face
+                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
+                                  pre_contact(box_pose, self.push_axis, self._geometry))
+            if resting > 0:  # the target moves soon: on the face, pressed lightly
+                place = centre - normal * (ROD_RADIUS - config.rest_gate.preload)
+                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
+                                  np.array([place[0], place[1], self._geometry.site_z]))
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
                           normal=normal, tangent=tangent,
@@ -390,9 +398,9 @@ class VideoImitationPolicy:
                                predicted=predicted, nominal_predicted=nominal_predicted)
         return best_action
 
-    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push) -> np.ndarray:
-        """Push ``i`` while the target rests: the rod waits behind the face's centre."""
-        action = hold_action(pre_contact(box_pose, self.push_axis, self._geometry))
+    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push, goal: np.ndarray) -> np.ndarray:
+        """Push ``i`` while the target rests: the rod holds at ``goal`` (3,), world frame, m."""
+        action = hold_action(goal)
         predicted = self.evaluator.predict(snapshot, action) if self.identifier is not None else np.full(7, np.nan)
         nominal_predicted = np.full(7, np.nan)
         if self.identifier is not None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robosuite_push.control.rest import RestGate, target_rests
+from robosuite_push.control.rest import RestGate, rest_ahead, target_rests
 from robosuite_push.demo.io import read_demo
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.search.methods import make_method
@@ -37,6 +37,8 @@ def test_rest_needs_a_still_target_ahead_and_the_box_on_it():
     off[1] += 0.003  # the box 3 mm off its target: it is still pushed onto it
     assert not target_rests(still, off, gate)
     assert not target_rests(still[:1], box, gate)  # no next target
+    assert rest_ahead(moving, box, gate) == 3 and rest_ahead(still, box, gate) == gate.lookahead + 1
+    assert rest_ahead(still, off, gate) == 0
 
 
 def _first_moving(poses: np.ndarray) -> int:
@@ -72,8 +74,9 @@ def test_real_straight_start_is_clean(tmp_path):
 
 @pytest.mark.parametrize("method", ["paper", "cma"])
 def test_a_first_second_at_rest_leaves_the_box_still(method):
-    """``arc90_r02`` rests 1 s (and starts slowly): the gate holds, then the search takes over a
-    few steps before the target moves; through the first second the box moves ≤ 0.5 mm."""
+    """``arc90_r02`` rests 1 s (and starts slowly): the gate holds the rod behind the face, then
+    presses it onto it a few steps before the target moves; through the first second the box
+    moves ≤ 0.5 mm."""
     demo = read_demo(ROOT / "demos" / "human" / "arc90_r02.hdf5")
     rest = _first_moving(demo.target_poses)
     assert 20 <= rest <= 26  # the first second is at rest
@@ -82,5 +85,5 @@ def test_a_first_second_at_rest_leaves_the_box_still(method):
                      ImitationConfig(seed=2, w_v=0.05, steer_gain=5.0 if method == "cma" else 0.0), progress=False)
     moved = np.linalg.norm(result.achieved[:21, :2] - targets[0, :2], axis=1)
     assert moved.max() <= 0.5e-3, moved
-    assert result.held[: rest - RestGate().lookahead - 1].all() and not result.held[rest:].any()
+    assert result.held[: rest - 1].all() and not result.held[rest + 1:].any()
     assert result.metrics["rest_steps"] == int(result.held.sum())

@@ -4,8 +4,9 @@ A person's push starts after a rest and often stops on the way; the demo's targe
 put for a while (the video stage holds a resting box exactly still). A search that keeps
 choosing pushes there can only do harm: the box is where it should be, and any push that
 reaches it moves it. While the target rests and the box is on it, the rod waits behind the
-face's centre (where the approach left it) and the search does not run, until a few steps
-before the target moves on.
+face's centre (where the approach left it) and the search does not run; a few steps before the
+target moves on, the rod is pressed lightly onto the face (less than the box's friction), so
+the first push starts in contact.
 
 Units: metres and radians.
 """
@@ -26,17 +27,21 @@ class RestGate:
         max_turn: and turns less than this, radians.
         max_error: and the box is within this of the target now, metres (a box left short of
             a stop is still pushed onto it).
-        lookahead: the rest must last this many steps more: the search takes over that long
-            before the target moves, so the rod is on the face when it does.
+        lookahead: the rest must last this many steps more for the rod to wait behind the face;
+            in the last ones of a rest it is pressed ``preload`` into the face instead, so that it
+            is on the face when the target moves (less than the box's friction: it stays put).
+        preload: metres.
     """
 
     max_step: float = 2e-5
     max_turn: float = 2e-4
     max_error: float = 0.002
     lookahead: int = 6
+    preload: float = 0.001
 
     def __post_init__(self) -> None:
-        if not (self.max_step >= 0 and self.max_turn >= 0 and self.max_error >= 0 and self.lookahead >= 0):
+        if not (self.max_step >= 0 and self.max_turn >= 0 and self.max_error >= 0 and self.lookahead >= 0
+                and self.preload >= 0):
             raise ValueError(f"RestGate: every field must be ≥ 0, got {self}")
 
 
@@ -46,14 +51,20 @@ def _yaw(q: np.ndarray) -> float:
     return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
-def target_rests(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> bool:
-    """Whether the control step from ``targets[0]`` to ``targets[1]`` is a rest the box, at
-    ``box_pose`` (7,), is already on: ``targets`` (L, 7) are the target now and the next ones
-    (world frame), of which the first ``gate.lookahead + 2`` (or all there are) must rest."""
+def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> int:
+    """How many control steps from now, up to ``gate.lookahead + 1``, the target rests and the
+    box, at ``box_pose`` (7,), is on it (0: the step now moves, or the box is off the target).
+    ``targets`` (L, 7) are the target now and the next ones, world frame."""
     window = targets[: gate.lookahead + 2]
     if len(window) < 2 or np.linalg.norm(box_pose[:2] - targets[0, :2]) >= gate.max_error:
-        return False
+        return 0
     yaw = np.array([_yaw(q) for q in window[:, 3:7]])
     turns = np.abs((np.diff(yaw) + np.pi) % (2 * np.pi) - np.pi)
-    steps = np.linalg.norm(np.diff(window[:, :2], axis=0), axis=1)
-    return bool(np.all(steps < gate.max_step) and np.all(turns < gate.max_turn))
+    still = (np.linalg.norm(np.diff(window[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
+    return int(np.argmin(still)) if not still.all() else len(still)
+
+
+def target_rests(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> bool:
+    """Whether the target rests through the gate's lookahead with the box on it (the rod waits
+    behind the face): :func:`rest_ahead` beyond ``gate.lookahead``."""
+    return rest_ahead(targets, box_pose, gate) > gate.lookahead
