@@ -361,11 +361,8 @@ class VideoImitationPolicy:
         predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
         planned = hasattr(method, "plan")
         if planned:  # a planner simulates its own candidates
-            try:
-                choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: evaluator.simulate(
-                    snapshot, pushes, paths, horizon))
-            except RuntimeError as err:
-                raise SimulationFault(f"step {i}: {err} ({evaluator.rejected})", step=i) from None
+            choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: evaluator.simulate(
+                snapshot, pushes, paths, horizon))
             best_push, best_action, best_cost, predicted = choice.push, choice.action, choice.cost, choice.predicted
         else:
             method.begin(ctx, self._rng)

@@ -6,8 +6,9 @@ mean position and yaw error, averaged over the seeds of the execution env's gap.
     python scripts/study.py --demos demos/s_curve.hdf5 --methods paper cem cma --samples 10 30 100
 
 Each job's result goes to OUT/<demo>/<method>_n<samples>_h<horizon>_s<seed>/ (skipped when it
-is already there, so a study resumes); the table is printed as Markdown and written to
-OUT/<name>.md and OUT/<name>.json.
+is already there, so a study resumes); a run that faults (the box tipped or left the table) leaves
+fault.json there and is counted in the table's last column, its seed left out of the means; the
+table is printed as Markdown and written to OUT/<name>.md and OUT/<name>.json.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+
+
+#: What a faulted job leaves in its folder.
+FAULT_FILE = "fault.json"
 
 
 def main() -> int:
@@ -53,6 +58,7 @@ def main() -> int:
 
     from robosuite_push.demo.io import read_demo
     from robosuite_push.errors import InputError
+    from robosuite_push.errors import SimulationFault
     from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
     from robosuite_push.search.methods import DEFAULT_SAMPLES, METHODS
 
@@ -96,18 +102,33 @@ def main() -> int:
     except OSError as err:
         raise InputError(f"{out}: cannot make the folder ({err.strerror})") from None
     rows: dict[tuple[str, str, int], list[dict]] = {}
+    faults: dict[tuple[str, str, int], int] = {}
     for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
+        key = (Path(demo).stem, method, samples)
+        rows.setdefault(key, [])
+        if (folder / FAULT_FILE).exists():  # a run that faulted before: counted, not run again
+            faults[key] = faults.get(key, 0) + 1
+            continue
         if not all((folder / f).exists() for f in OUTPUT_FILES):
             folder.parent.mkdir(parents=True, exist_ok=True)
-            run_job(demo, settings, folder, force=True)
-        metrics = json.loads((folder / "metrics.json").read_text())
-        rows.setdefault((Path(demo).stem, method, samples), []).append(metrics)
+            try:
+                run_job(demo, settings, folder, force=True)
+            except SimulationFault as err:  # the box tipped or left the table: the run has no result
+                (folder / FAULT_FILE).write_text(json.dumps({"step": err.step, "message": str(err)}) + "\n")
+                faults[key] = faults.get(key, 0) + 1
+                continue
+        rows[key].append(json.loads((folder / "metrics.json").read_text()))
 
     lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | mean yaw error (°) "
-             "| mean quat. diff. | final error (cm) | wall time (s) |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| mean quat. diff. | final error (cm) | wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
+        faulted = faults.get((demo, method, samples), 0)
+        if not ms:
+            lines.append(f"| {demo} | {method} | {samples} | | 0 | | | | | | {faulted} |")
+            table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
+            continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
         yaw = np.array([m["mean_yaw_error_deg"] for m in ms])
         quat = np.array([m["mean_quaternion_difference"] for m in ms])
@@ -116,12 +137,12 @@ def main() -> int:
         horizon = ms[0].get("settings", {}).get("horizon", 1)
         evals = "—" if method == "baseline" else str(samples)
         lines.append(f"| {demo} | {method} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} |")
+                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
-                      "per_seed_position_error_cm": pos.tolist()})
+                      "per_seed_position_error_cm": pos.tolist(), "faulted": faulted})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
     text = "\n".join(lines) + f"\n\n(`{command}`)\n"
     (out / f"{args.name}.md").write_text(text)

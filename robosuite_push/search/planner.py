@@ -24,7 +24,9 @@ Each step (:meth:`PushPlanner.plan`):
 3. each candidate's ride simulated ``horizon`` steps in the search env restored to the
    execution env's state; the cost per step is the distance to the target, plus ``w_yaw`` times
    the yaw error to the aim, plus ``w_v`` times the velocity error to the target's;
-4. the best candidate's first action is executed; its offset is the next step's centre.
+4. the best candidate's first action is executed; its offset is the next step's centre. If
+   every ride tips or lifts the box in the search env, the rod backs off a few millimetres for
+   a step instead.
 
 Units: metres, seconds, radians.
 """
@@ -36,7 +38,8 @@ from typing import Callable, ClassVar
 
 import numpy as np
 
-from robosuite_push.control.ik import Push
+from robosuite_push.control.ik import DOWN_ROTVEC, Push
+from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.control.ride import aim_poses, face_axes, planar, ride_goals, wrap
 
 
@@ -81,6 +84,7 @@ class PushPlanner:
         w_yaw: metres per radian of yaw error to the aim.
         w_v: seconds; weight of the box's velocity error to the targets'.
         margin: distance kept from the face's edges, metres.
+        retreat: how far the rod backs off when every candidate faulted, metres.
     """
 
     horizon: int = 3
@@ -93,6 +97,7 @@ class PushPlanner:
     w_yaw: float = 0.25
     w_v: float = 0.0
     margin: float = 0.008
+    retreat: float = 0.005
     name: str = "plan"
     searches: ClassVar[bool] = True
     carried: ClassVar[tuple[str, ...]] = ("_offset",)
@@ -147,8 +152,8 @@ class PushPlanner:
             depth = np.concatenate([depth, np.full(len(slant), depth[k])])
             lateral = np.concatenate([lateral, slant])
             k = int(np.argmin(cost))
-        if not np.isfinite(cost[k]):
-            raise RuntimeError("every ride faulted in the search env")
+        if not np.isfinite(cost[k]):  # every ride tips or lifts the box: ease off instead
+            return self._retreat(ctx, normal)
         self._offset = float(offset[k])
         x = np.array([offset[k], depth[k], lateral[k]])
         aim_normal, aim_tangent = face_axes(aims[0, 2], ctx.push_axis)
@@ -158,6 +163,15 @@ class PushPlanner:
         direction = np.array([*(travel / max(float(np.linalg.norm(travel)), 1e-12)), 0.0])
         push = Push(float("nan"), contact, np.array([normal[0], normal[1], 0.0]), direction, x=x)
         return Choice(actions[k], push, float(cost[k]), poses[k, 0], x)
+
+    def _retreat(self, ctx, normal: np.ndarray) -> Choice:
+        """When every ride faulted in the search env: the rod backs off the face by
+        :attr:`retreat` and holds there (a step without pushing)."""
+        goal = np.array([*(ctx.rod[:2] - normal * self.retreat), ctx.site_z])
+        action = np.concatenate([goal, DOWN_ROTVEC])
+        push = Push(float("nan"), np.array([*(ctx.rod[:2] + normal * ROD_RADIUS), ctx.box_pose[2]]),
+                    np.array([normal[0], normal[1], 0.0]), np.array([-normal[0], -normal[1], 0.0]))
+        return Choice(action, push, float("inf"), np.full(7, np.nan), np.full(3, np.nan))
 
     def cost(self, poses: np.ndarray, box_pose: np.ndarray, targets: np.ndarray, velocities: np.ndarray,
              aims: np.ndarray, control_freq: float) -> np.ndarray:
