@@ -122,7 +122,7 @@ def test_read_jobs_yaml(tiny_demo, tmp_path):
     ('[{"demo": "DEMO", "method": "nope"}]', "job 1: --method: unknown method"),
     ('[{"demo": "DEMO", "seed": [0, 1], "out": "x"}]', "'out' must be one folder"),
     ('[{"demo": "DEMO", "out": "../x"}]', "must be a relative folder"),
-    ('[{"demo": "DEMO"}, {"demo": "DEMO"}]', "jobs 1 and 2 both write tiny/paper_s0/"),
+    ('[{"demo": "DEMO"}, {"demo": "DEMO"}]', "jobs 1 and 2 both write tiny/auto_s0/"),  # the default method
     ('{"jobs": [{"demo": "DEMO"}], "default": {}}', "unknown top-level key 'default'"),
 ])
 def test_read_jobs_errors(tiny_demo, tmp_path, content, needle):
@@ -154,7 +154,7 @@ def test_script_serial_failure_and_resume(tiny_demo, reference, tmp_path):
     (exit 1, its error reported); a rerun redoes only it. (A bad demo is an input error, found
     before any job starts: tests/test_bad_inputs.py.)"""
     jobs = tmp_path / "jobs.json"
-    jobs.write_text(json.dumps({"defaults": {"samples": SAMPLES},
+    jobs.write_text(json.dumps({"defaults": {"samples": SAMPLES, "method": "paper"},
                                 "jobs": [{"demo": str(tiny_demo), "seed": 0},
                                          {"demo": str(tiny_demo), "seed": 1, "out": "blocked"}]}))
     out = tmp_path / "out"
