@@ -36,10 +36,11 @@ from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
-from robosuite_push.control.rest import RestGate, target_rests
+from robosuite_push.control.rest import RestGate, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
+from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import SimulationFault
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.evaluate import make_evaluator
@@ -179,6 +180,8 @@ class VideoImitationPolicy:
         self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
         self.evaluator = make_evaluator(lambda: StateCloningWrapper(make_env(env_info)), config.workers,
                                         self._geometry, config.w_l, config.horizon, fast=config.fast, w_v=config.w_v)
+        arm = unwrap(self.evaluator.env).robots[0].composite_controller.part_controllers["right"]
+        self._lag = np.asarray(arm.kd[:3], dtype=float) / np.asarray(arm.kp[:3], dtype=float)  # s
         self.identifier = None
         if config.identification is not None:
             self.identifier = OnlineIdentifier(self.evaluator, read_dynamics(self.evaluator.env),
@@ -209,7 +212,8 @@ class VideoImitationPolicy:
         if not isinstance(demo, Demo):
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
-        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
+                             demo.target_poses)
         return cls(demo, method, settings.imitation_config())
 
     @property
@@ -315,6 +319,8 @@ class VideoImitationPolicy:
             if face != self.push_axis:
                 yield from self._recontact(i, box_pose, face)
                 self.push_axis, box_pose = face, env.box_pose
+                if hasattr(self.method, "new_face"):  # what it carries of the old face's contact
+                    self.method.new_face()
         yield self._push(i, box_pose)
 
     def _approach(self) -> Iterator[np.ndarray]:
@@ -345,16 +351,32 @@ class VideoImitationPolicy:
         env.set_target(targets[i + 1])
         snapshot = take_snapshot(env)
         centre, normal, tangent = face_frame(box_pose, self.push_axis, self._box_size)
-        if config.rest_gate is not None and method.searches and target_rests(targets[i:], box_pose, config.rest_gate):
-            return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal))
+        if config.rest_gate is not None and method.searches:
+            resting = rest_ahead(targets[i:], box_pose, config.rest_gate)
+            if resting > config.rest_gate.lookahead:  # behind the face
+                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
+                                  pre_contact(box_pose, self.push_axis, self._geometry))
+            if resting > 0:  # the target moves soon: on the face, pressed lightly
+                place = centre - normal * (ROD_RADIUS - config.rest_gate.preload)
+                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
+                                  np.array([place[0], place[1], self._geometry.site_z]))
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
                           normal=normal, tangent=tangent,
-                          face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]))
-        method.begin(ctx, self._rng)
+                          face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]),
+                          push_axis=self.push_axis, box_size=tuple(self._box_size), targets=targets[i:],
+                          velocities=self._target_vel[i:], rod=self._eef(), lag=self._lag, site_z=self._geometry.site_z,
+                          control_freq=CONTROL_FREQ)
         best_push, best_action, best_cost = None, None, np.inf
         predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
-        while pushes := method.ask():
+        planned = hasattr(method, "plan")
+        if planned:  # a planner simulates its own candidates
+            choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: evaluator.simulate(
+                snapshot, pushes, paths, horizon))
+            best_push, best_action, best_cost, predicted = choice.push, choice.action, choice.cost, choice.predicted
+        else:
+            method.begin(ctx, self._rng)
+        while not planned and (pushes := method.ask()):
             if not method.searches:
                 best_push, best_action = pushes[0], push_action(env, pushes[0], self._geometry)
                 continue
@@ -384,9 +406,9 @@ class VideoImitationPolicy:
                                predicted=predicted, nominal_predicted=nominal_predicted)
         return best_action
 
-    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push) -> np.ndarray:
-        """Push ``i`` while the target rests: the rod waits behind the face's centre."""
-        action = hold_action(pre_contact(box_pose, self.push_axis, self._geometry))
+    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push, goal: np.ndarray) -> np.ndarray:
+        """Push ``i`` while the target rests: the rod holds at ``goal`` (3,), world frame, m."""
+        action = hold_action(goal)
         predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
         if self.identifier is not None:
             with self.phases("identification"):

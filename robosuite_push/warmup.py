@@ -51,7 +51,8 @@ def robosuite_kernels() -> dict:
 
 
 def _warm_search() -> None:
-    """A pushing state, then the evaluator's batch, single and Python-loop control steps."""
+    """A pushing state, then the evaluator's batch, single, multi-step (the planner's) and Python-loop
+    control steps."""
     import numpy as np
 
     from robosuite_push.control.ik import Push, face_frame, push_action
@@ -68,6 +69,7 @@ def _warm_search() -> None:
     evaluator.restore(snapshot)
     action = push_action(env, pushes[0], geometry)
     evaluator.predict(snapshot, action)  # _control_steps
+    evaluator.simulate(snapshot, pushes, paths=np.tile(action[:3], (1, 2, 1)), horizon=2)  # the planner's
     python_loop = FastStepper.from_env(env, loop="python")
     python_loop.restore(snapshot)
     python_loop.step(action)  # _substep_ctrl

@@ -6,13 +6,15 @@ mean position and yaw error, averaged over the seeds of the execution env's gap.
     python scripts/study.py --demos demos/s_curve.hdf5 --methods paper cem cma --samples 10 30 100
 
 Each job's result goes to OUT/<demo>/<method>_n<samples>_h<horizon>_s<seed>/ (skipped when it
-is already there, so a study resumes); the table is printed as Markdown and written to
-OUT/<name>.md and OUT/<name>.json.
+is already there, so a study resumes); a run that faults (the box tipped or left the table) leaves
+fault.json there and is counted in the table's last column, its seed left out of the means; the
+table is printed as Markdown and written to OUT/<name>.md and OUT/<name>.json.
 """
 
 from __future__ import annotations
 
 import json
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -24,11 +26,16 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
 
 
+#: What a faulted job leaves in its folder.
+FAULT_FILE = "fault.json"
+
+
 def main() -> int:
     parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
-    parser.add_argument("--methods", nargs="+", default=["paper", "baseline"], help="methods (paper baseline)")
-    parser.add_argument("--samples", nargs="+", type=positive_int, default=[30], help="evaluations per step (30)")
+    parser.add_argument("--methods", nargs="+", default=["plan", "baseline"], help="methods (plan baseline)")
+    parser.add_argument("--samples", nargs="+", type=positive_int, default=None,
+                        help="evaluations per step (default: each method's own, plan 22, paper/cem/cma 100)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="gap seeds (0-4)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="horizon of cem/cma (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0, help="steering gain of cem/cma, rad/m (0)")
@@ -36,7 +43,8 @@ def main() -> int:
     parser.add_argument("--w-v", type=float, default=0.05, help="weight of the velocity error, s (0.05; 0: eq. 3)")
     parser.add_argument("--force-cost", type=float, default=1e-5, help="cost of push force, m/N (1e-5; 0: eq. 3)")
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
-    parser.add_argument("--switch-faces", action="store_true", help="re-contact another face when the path asks")
+    parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
+                        help="re-contact another face when the path asks (on)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help="the rod's sliding friction against the box (default: the box's own)")
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
@@ -50,7 +58,13 @@ def main() -> int:
 
     from robosuite_push.demo.io import read_demo
     from robosuite_push.errors import InputError
+    from robosuite_push.errors import SimulationFault
     from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
+    from robosuite_push.search.methods import DEFAULT_SAMPLES, METHODS
+
+    unknown = [m for m in args.methods if m not in METHODS and m != "auto"]
+    if unknown:
+        raise InputError(f"--methods: unknown method {unknown[0]!r} (one of {', '.join(METHODS)})")
 
     # every check before any work, and before the output folder is made
     if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
@@ -71,7 +85,7 @@ def main() -> int:
     for demo in args.demos:
         for method in args.methods:
             searched = method in ("cem", "cma")
-            for samples in ([1] if method == "baseline" else args.samples):
+            for samples in ([1] if method == "baseline" else (args.samples or [DEFAULT_SAMPLES.get(method)])):
                 for seed in args.seeds:
                     settings = JobSettings(
                         method=method, samples=None if method == "baseline" else samples, seed=seed, gap=args.gap,
@@ -79,27 +93,42 @@ def main() -> int:
                         w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         pusher_friction=args.pusher_friction)
-                    tag = ("_id" if settings.identify else "") + ("_sw" if settings.switch_faces else "")
+                    tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
-                    folder = out / Path(demo).stem / f"{method}_n{samples}_h{settings.horizon}{tag}_s{seed}"
+                    folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise InputError(f"{out}: cannot make the folder ({err.strerror})") from None
     rows: dict[tuple[str, str, int], list[dict]] = {}
+    faults: dict[tuple[str, str, int], int] = {}
     for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
+        key = (Path(demo).stem, method, samples)
+        rows.setdefault(key, [])
+        if (folder / FAULT_FILE).exists():  # a run that faulted before: counted, not run again
+            faults[key] = faults.get(key, 0) + 1
+            continue
         if not all((folder / f).exists() for f in OUTPUT_FILES):
             folder.parent.mkdir(parents=True, exist_ok=True)
-            run_job(demo, settings, folder, force=True)
-        metrics = json.loads((folder / "metrics.json").read_text())
-        rows.setdefault((Path(demo).stem, method, samples), []).append(metrics)
+            try:
+                run_job(demo, settings, folder, force=True)
+            except SimulationFault as err:  # the box tipped or left the table: the run has no result
+                (folder / FAULT_FILE).write_text(json.dumps({"step": err.step, "message": str(err)}) + "\n")
+                faults[key] = faults.get(key, 0) + 1
+                continue
+        rows[key].append(json.loads((folder / "metrics.json").read_text()))
 
     lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | mean yaw error (°) "
-             "| mean quat. diff. | final error (cm) | wall time (s) |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| mean quat. diff. | final error (cm) | wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
+        faulted = faults.get((demo, method, samples), 0)
+        if not ms:
+            lines.append(f"| {demo} | {method} | {samples} | | 0 | | | | | | {faulted} |")
+            table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
+            continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
         yaw = np.array([m["mean_yaw_error_deg"] for m in ms])
         quat = np.array([m["mean_quaternion_difference"] for m in ms])
@@ -108,12 +137,12 @@ def main() -> int:
         horizon = ms[0].get("settings", {}).get("horizon", 1)
         evals = "—" if method == "baseline" else str(samples)
         lines.append(f"| {demo} | {method} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} |")
+                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
-                      "per_seed_position_error_cm": pos.tolist()})
+                      "per_seed_position_error_cm": pos.tolist(), "faulted": faulted})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
     text = "\n".join(lines) + f"\n\n(`{command}`)\n"
     (out / f"{args.name}.md").write_text(text)

@@ -1,6 +1,6 @@
 """The install's warm-up (``python -m robosuite_push.warmup``, run by ``make venv``) leaves a run
 nothing to compile: in a new process, every numba kernel a run calls — the search's, with
-identification and the baseline, and the video stage's — loads from numba's cache."""
+identification, the planner's and the baseline's, and the video stage's — loads from numba's cache."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from robosuite_push.demo.make import demo_from_video
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import ConstantPush, PaperSearch
+from robosuite_push.search.planner import PushPlanner
 
 demo = read_demo({str(DEFAULT_DEMO)!r})
 targets = demo.target_poses[:50]
@@ -29,6 +30,7 @@ config = ImitationConfig(seed=1, w_v=0.05, workers=2, identification=Identificat
 run = imitate(demo.env_info, targets, PaperSearch(samples=4), config, progress=False)
 assert run.metrics["identification"]["history"], "no refit: the fit's kernels were not called"
 imitate(demo.env_info, targets, ConstantPush(), ImitationConfig(seed=1), progress=False)
+imitate(demo.env_info, targets[:20], PushPlanner(), ImitationConfig(seed=1), progress=False)
 demo_from_video({str(ROOT / "demos" / "default.mp4")!r}, {str(ROOT / "demos" / "default_camera.json")!r}, SceneConfig())
 stats = {{}}
 for name, module in list(sys.modules.items()):
