@@ -1,12 +1,12 @@
 """Online identification of the box's mass and friction from the executed steps.
 
 The search env starts with the nominal scene; the execution env has other, unknown dynamics.
-After each executed step in which the box moved the identifier keeps ``(snapshot before,
-action, box pose after)``; every ``every`` steps it fits the box's mass and friction so that the
-search env, restored to each kept snapshot and stepped with the executed action, predicts the
-observed box positions best: a few more generations of one CMA-ES that lives for the whole run,
-so that its step size keeps shrinking (the dynamics do not change, only the window does). The
-estimate is written into the search env's model.
+After each executed step the identifier keeps ``(snapshot before, action, box pose after)``;
+every ``every`` steps it fits the box's mass and friction so that the search env, restored to
+each kept snapshot and stepped with the executed action, predicts the observed box positions
+best: a few more generations of one CMA-ES that lives for the whole run, so that its step size
+keeps shrinking (the dynamics do not change, only the window does). The estimate is written into
+the search env's model.
 
 What is fitted. MuJoCo gives a contact the larger of its two geoms' coefficients, so in the
 execution env the box slides on the table with ``max(μ_box, μ_table)`` and the rod pushes it
@@ -24,16 +24,8 @@ a 48-step window): off by 0.5 % in mass or friction, a few steps were already of
 while most were still nearly exact; beyond ≈1 % nearly every step was off by about as much as
 with the nominal model. Hence a robust (L1) loss over a long window, which keeps the jumping
 steps from drowning the others; a search in log (mass, box friction, friction force ``m·μ``),
-which puts the mass–friction valley along an axis; and the long-lived optimizer, restarted when
-it has shrunk onto a dip that is not the needle.
-
-What it costs. Each prediction is a restore and one control step, as dear as a candidate of the
-search. So the window holds only steps in which the box moved (a box at rest is predicted at
-rest whatever its dynamics), and once the optimizer has shrunk onto the needle (its estimate
-predicts the window at least 4× better than the nominal model) it is never restarted again, and
-a refit runs only when the estimate fails to predict the steps since the last one (a prediction
-per step): most steps of a run then cost the fit nothing. The needle is narrower than the step
-size a restart starts from, which is why a restart there only throws the estimate away.
+which puts the mass–friction valley along an axis; and the long-lived optimizer, restarted with
+a larger population when it has shrunk onto a dip that is not the needle.
 
 Identifiability: while the box slides quasi-statically, what resists the push is the friction
 force ``μ·m·g``; mass alone shows only through acceleration, and the box's own coefficient only
@@ -57,7 +49,7 @@ from robosuite_push.env.factory import unwrap
 @dataclass(frozen=True)
 class IdentificationConfig:
     """Attributes:
-    window: executed steps in the fit (a sliding window of those in which the box moved), ≥ 1.
+    window: executed steps in the fit (a sliding window), ≥ 1.
     every: refit period, control steps.
     generations: CMA-ES generations per refit (at ``popsize``; fewer, for the same number of
         evaluations, once restarts have grown the population).
@@ -69,22 +61,12 @@ class IdentificationConfig:
         nominal there instead of letting it drift to a heavy, slippery box.
     noise_m: scale of a predicted position's error, metres, that the prior is weighed against
         (the loss is a Laplace one: the window's distances divided by it).
-    restart_sigma: once its step size (log-factors) is below this, the optimizer restarts,
-        unless the estimate is on the needle (``found_ratio``).
+    restart_sigma: the optimizer restarts once its step size (log-factors) is below this.
     restart_step: the restarted optimizer's initial step size (log-factors).
-    max_popsize: restarts double the population up to this (IPOP); by default they keep it:
-        on the shipped and the real demo a doubled population found the needle later.
-    min_moving: fitting starts once the window holds this many steps.
-    moving_m: only steps in which the box moved by more than this (metres) enter the window: a
-        box at rest is predicted at rest whatever its mass and friction, so such a step tells
-        nothing and costs a prediction per candidate.
-    found_ratio: when the optimizer's step size has collapsed, the estimate is taken to be on the
-        needle if its mean prediction error over the window is at most this fraction of the
-        nominal model's; from then on the optimizer is not restarted, and refits wait for the
-        estimate to fail (``settle_m``).
-    found_generations: generations per refit on the needle (at ``popsize``).
-    settle_m: on the needle, a refit is skipped while the estimate predicts the steps recorded
-        since the last refit or check within this on average, metres (one prediction per step).
+    max_popsize: restarts double the population up to this.
+    min_moving: fitting starts once the window holds this many steps in which the box moved
+        (before, a box at rest tells nothing, and a fit on it only shrinks the step size).
+    moving_m: the box moved in a step if its position changed by more than this, metres.
     """
 
     window: int = 40
@@ -96,12 +78,9 @@ class IdentificationConfig:
     noise_m: float = 5e-5
     restart_sigma: float = 0.02
     restart_step: float = 0.1
-    max_popsize: int = 8
+    max_popsize: int = 32
     min_moving: int = 3
     moving_m: float = 1e-4
-    found_ratio: float = 0.25
-    found_generations: int = 4
-    settle_m: float = 1e-5
 
 
 def set_box_dynamics(env, mass: float, box_friction: float, table_friction: float | None = None) -> None:
@@ -197,18 +176,13 @@ class OnlineIdentifier:
         self.nominal = np.array([nominal["box_mass"], nominal["box_friction"][0], nominal["contact_friction"]],
                                 dtype=float)
         self._log = np.zeros(3)  # log factors of (mass, box friction, box–table contact friction)
-        workers = getattr(evaluator, "workers", [evaluator])
-        for worker in workers:
+        for worker in getattr(evaluator, "workers", [evaluator]):
             give_table_priority(worker.env)
-        self._compiled = all(getattr(worker, "stepper", None) is not None for worker in workers)
         self.apply()  # the table's coefficient now stands for the contact's: nominal, the maximum
         self._steps: deque[tuple[Snapshot, np.ndarray, np.ndarray]] = deque(maxlen=config.window)
         self._rng = np.random.default_rng(seed)
         self._es: RecordedES | None = None
         self._count = 0
-        self._previous: np.ndarray | None = None  # (2,) the box's observed position after the last step
-        self._found = False  # the estimate is on the needle (config.found_ratio)
-        self._fresh = 0  # steps in the window since the last refit or check
         self.history: list[tuple[int, float, float, float]] = []  # (step, mass, box, contact)
 
     @property
@@ -222,60 +196,35 @@ class OnlineIdentifier:
         self.evaluator.set_dynamics(float(mass), float(box), float(contact))
 
     def record(self, snapshot: Snapshot, action: np.ndarray, observed: np.ndarray) -> None:
-        """Keep an executed step if the box moved in it (``config.moving_m``); every
-        ``config.every`` steps, once the window holds ``config.min_moving`` steps, refit (on the
-        needle, only if the estimate has failed to predict the steps since the last refit)."""
-        observed = np.array(observed)
+        """Keep an executed step; refit every ``config.every`` steps once the window holds
+        ``config.min_moving`` steps in which the box moved."""
+        self._steps.append((snapshot, np.array(action), np.array(observed)))
         self._count += 1
-        moved = self._previous is not None and np.linalg.norm(observed[:2] - self._previous) > self.config.moving_m
-        self._previous = observed[:2].copy()
-        if moved:
-            self._steps.append((self._kept(snapshot), np.array(action), observed))
-            self._fresh = min(self._fresh + 1, len(self._steps))
-        if self._count % self.config.every or len(self._steps) < self.config.min_moving or not self._fresh:
-            return
-        fresh, self._fresh = list(self._steps)[-self._fresh:], 0
-        if self._found and self._errors([self._log], fresh)[0] <= self.config.settle_m:
-            return
-        self._fit()
-        self.history.append((self._count, *map(float, self.values)))
+        if self._count % self.config.every == 0 and self._moving_steps() >= self.config.min_moving:
+            self._fit()
+            self.history.append((self._count, *map(float, self.values)))
 
-    def _kept(self, snapshot: Snapshot) -> Snapshot:
-        """What the window keeps of a step's snapshot. A prediction through the compiled stepper
-        (:meth:`~robosuite_push.search.fast_step.FastStepper.restore`, then a control step)
-        reads only the physics and each controller's nullspace target: kept alone they are a
-        tenth of the snapshot to hold and to write into every checkpoint. (robosuite's own
-        ``env.step``, ``fast=False``, needs all of it.)"""
-        if not self._compiled:
-            return snapshot
-        controllers = tuple({"initial_joint": c["initial_joint"]} if "initial_joint" in c else {}
-                            for c in snapshot.controllers)
-        return Snapshot(snapshot.physics, controllers, (), {}, {})
-
-    def _errors(self, candidates: list[np.ndarray], steps: list | None = None) -> list[float]:
-        """Mean distance (m) between the predicted and observed box positions over ``steps``
-        (default: the window) for each (3,) log-factor vector, the candidates split among the
-        evaluator's workers."""
-        steps = list(self._steps) if steps is None else steps
-
-        def error(worker, log_factors: np.ndarray) -> float:
-            mass, box, contact = self.nominal * np.exp(log_factors)
-            worker.set_dynamics(float(mass), float(box), float(contact))
-            total = 0.0
-            for snapshot, action, observed in steps:
-                total += float(np.linalg.norm(worker.predict(snapshot, action)[:2] - observed[:2]))
-            return total / len(steps)
-
-        out = self.evaluator.map(error, [np.asarray(x, dtype=float) for x in candidates])
-        self.apply()  # the search env back at the estimate
-        return out
+    def _moving_steps(self) -> int:
+        """Steps of the window whose observed box position moved by more than ``config.moving_m``
+        from the step before's (the window's first step is not counted)."""
+        xy = np.array([observed[:2] for _, _, observed in self._steps])
+        return int(np.sum(np.linalg.norm(np.diff(xy, axis=0), axis=1) > self.config.moving_m))
 
     def _costs(self, candidates: list[np.ndarray]) -> list[float]:
         """Negative log posterior (up to a constant) of each (3,) log-factor vector given the
-        window (Laplace errors on the predicted positions, Gaussian prior on the log-factors)."""
-        n, config = len(self._steps), self.config
-        return [e * n / config.noise_m + float(np.sum((np.asarray(x) / config.prior) ** 2))
-                for x, e in zip(candidates, self._errors(candidates))]
+        window (Laplace errors on the predicted positions, Gaussian prior on the log-factors),
+        the candidates split among the evaluator's workers."""
+        steps, config = list(self._steps), self.config
+
+        def cost(worker, log_factors: np.ndarray) -> float:
+            mass, box, contact = self.nominal * np.exp(log_factors)
+            worker.set_dynamics(float(mass), float(box), float(contact))
+            error = 0.0
+            for snapshot, action, observed in steps:
+                error += float(np.linalg.norm(worker.predict(snapshot, action)[:2] - observed[:2]))
+            return error / config.noise_m + float(np.sum((log_factors / config.prior) ** 2))
+
+        return self.evaluator.map(cost, [np.asarray(x, dtype=float) for x in candidates])
 
     def _new_es(self, sigma: float, popsize: int) -> RecordedES:
         """A CMA-ES in the searched coordinates, centred on the current estimate."""
@@ -284,25 +233,17 @@ class OnlineIdentifier:
 
     def _fit(self) -> None:
         """A few generations more; the estimate is the best on the current window (costs on
-        other windows are not comparable).
-
-        When the step size has collapsed, the optimizer restarts from the estimate (with a
-        doubled population up to ``config.max_popsize``: IPOP-CMA-ES, the evaluations per refit
-        kept): early windows, of a box hardly moving yet, can trap it in a shallow dip. Unless
-        the estimate is on the needle (``config.found_ratio``): then the optimizer goes on
-        shrinking into it, ``config.found_generations`` per refit, and is never restarted."""
+        other windows are not comparable). When the step size has collapsed, the optimizer
+        restarts from the estimate with a doubled population (IPOP-CMA-ES), the evaluations per
+        refit kept: early windows, of a box hardly moving yet, can trap it in a shallow dip."""
         config = self.config
         if self._es is None:
             self._es = self._new_es(0.3, config.popsize)
-        elif self._es.sigma < config.restart_sigma and not self._found:
-            estimate, nominal = self._errors([self._log, np.zeros(3)])
-            self._found = estimate <= config.found_ratio * nominal
-            if not self._found:
-                self._es = self._new_es(config.restart_step, min(2 * self._es.popsize, config.max_popsize))
+        elif self._es.sigma < config.restart_sigma:
+            self._es = self._new_es(config.restart_step, min(2 * self._es.popsize, config.max_popsize))
         es = self._es
-        generations = config.found_generations if self._found else config.generations
         best, best_cost = self._log.copy(), self._costs([self._log])[0]
-        for _ in range(max(1, round(generations * config.popsize / es.popsize))):
+        for _ in range(max(1, round(config.generations * config.popsize / es.popsize))):
             zs = es.ask()
             candidates = [_TO_LOG @ z for z in zs]
             costs = self._costs(candidates)
@@ -319,9 +260,7 @@ class OnlineIdentifier:
         return {"log": self._log.copy(), "count": self._count,
                 "steps": [(snapshot_tree(snapshot), action, observed) for snapshot, action, observed in self._steps],
                 "history": [tuple(h) for h in self.history], "rng": self._rng.bit_generator.state,
-                "es": self._es.state() if self._es is not None else None,
-                "previous": None if self._previous is None else self._previous.copy(), "found": self._found,
-                "fresh": self._fresh}
+                "es": self._es.state() if self._es is not None else None}
 
     def load_state(self, state: dict[str, Any]) -> None:
         """Continue from :meth:`state` (and write the estimate into the search env)."""
@@ -331,8 +270,6 @@ class OnlineIdentifier:
         self._count, self.history = int(state["count"]), [tuple(h) for h in state["history"]]
         self._rng.bit_generator.state = state["rng"]
         self._es = RecordedES.from_state(state["es"]) if state["es"] is not None else None
-        self._previous = None if state["previous"] is None else np.array(state["previous"], dtype=float)
-        self._found, self._fresh = bool(state["found"]), int(state["fresh"])
         self.apply()
 
     def estimate(self) -> dict[str, float | None]:
