@@ -120,13 +120,13 @@ def main() -> int:
         rows[key].append(json.loads((folder / "metrics.json").read_text()))
 
     lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | mean yaw error (°) "
-             "| mean quat. diff. | final error (cm) | wall time (s) | faulted |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| mean quat. diff. | final error (cm) | pre-push, max (mm) | infeasible steps | wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
         faulted = faults.get((demo, method, samples), 0)
         if not ms:
-            lines.append(f"| {demo} | {method} | {samples} | | 0 | | | | | | {faulted} |")
+            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | {faulted} |")
             table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
             continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
@@ -135,14 +135,21 @@ def main() -> int:
         final = np.array([m["final_position_error_cm"] for m in ms])
         wall = np.array([m["wall_time_s"] for m in ms])
         horizon = ms[0].get("settings", {}).get("horizon", 1)
-        evals = "—" if method == "baseline" else str(samples)
-        lines.append(f"| {demo} | {method} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {wall.mean():.1f} | {faulted} |")
+        pre_push = max(m.get("pre_push_displacement_mm", np.nan) for m in ms)
+        infeasible = np.mean([m.get("infeasible_steps", np.nan) for m in ms])
+        ran = sorted({m["method"] for m in ms})  # what "auto" chose
+        shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
+        evals = "—" if method == "baseline" else "/".join(str(n) for n in sorted({m["samples"] for m in ms}))
+        lines.append(f"| {demo} | {shown} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
+                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
+                     f"| {infeasible:.1f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
-                      "per_seed_position_error_cm": pos.tolist(), "faulted": faulted})
+                      "per_seed_position_error_cm": pos.tolist(), "faulted": faulted,
+                      "methods_run": ran, "pre_push_displacement_mm_max": pre_push,
+                      "infeasible_steps_mean": infeasible})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
     text = "\n".join(lines) + f"\n\n(`{command}`)\n"
     (out / f"{args.name}.md").write_text(text)
