@@ -209,7 +209,9 @@ def detector_throughput(repeats: int) -> dict:
 
 
 #: The runs :func:`imitate_wall_time` times: ``scripts/imitate.py`` and these options.
-IMITATE_RUNS = {"default": [], "identify": ["--identify"]}
+IMITATE_RUNS = {"default": [], "identify": ["--identify"],
+                "curve": ["--demo", "demos/human/like_real_curve.hdf5"]}  # auto → the ride planner
+CURVE_DEMO = ROOT / "demos" / "human" / "like_real_curve.hdf5"
 
 
 def imitate_command(extra: list[str]) -> str:
@@ -254,6 +256,8 @@ def imitate_wall_time(repeats: int = 3) -> dict:
             "imitate_walls_s": walls, "repeats": repeats, "phases": phases,
             "identify_simulated_steps": metrics["identify"][0]["candidate_evaluations"],
             "default_demo_duration_s": demo.duration,
+            "imitate_curve_wall_s": median["curve"], "curve_demo_duration_s": read_demo(CURVE_DEMO).duration,
+            "curve_method": metrics["curve"][0]["method"],
             "imitate_metrics": {**{k: m[k] for k in ("mean_position_error_cm", "mean_yaw_error_deg",
                                                       "candidate_evaluations") if k in m},
                                 **m.get("settings", {})},
@@ -459,7 +463,7 @@ Timed by `detector_throughput` in `scripts/benchmark.py` on the decoded frames o
 
 ## End to end
 
-`{imitate_command([])}` (the default demo, default settings: `paper`, 100 candidates per step)
+`{imitate_command([])}` (the default demo, default settings: `auto`, which picks `paper` with 100 candidates per step on this straight push)
 and `{imitate_command(['--identify'])}`, each timed as a whole command, the two interleaved
 {imitate.get('repeats', '?')} times: medians (the ratio is the median of the pairs' ratios). {on}
 
@@ -468,6 +472,7 @@ and `{imitate_command(['--identify'])}`, each timed as a whole command, the two 
 | `imitate.py` on the default demo, default settings, wall time | {fmt(f['imitate_default_wall_s'], '.1f')} s |
 | the default demo's duration | {fmt(f['default_demo_duration_s'], '.2f')} s |
 | wall time / demo duration (`imitate_default_wall_s / default_demo_duration_s`) | {fmt(ratio, '.2f')} |
+| `imitate.py --demo demos/human/like_real_curve.hdf5` (a curved push: auto → {imitate.get('curve_method', '?')}), wall time / demo duration | {fmt(imitate.get('imitate_curve_wall_s'), '.1f')} s / {fmt(imitate.get('curve_demo_duration_s'), '.2f')} s = {fmt(imitate['imitate_curve_wall_s'] / imitate['curve_demo_duration_s'] if imitate else None, '.2f')} |
 | the same with `--identify`, wall time | {fmt(f['imitate_identify_wall_s'], '.1f')} s |
 | `--identify` / default | {fmt(f['identify_to_default_ratio'], '.2f')}× |
 | control steps simulated in the search envs, default / `--identify` | {fmt(imitate.get('imitate_metrics', {}).get('candidate_evaluations'))} / {fmt(f['identify_simulated_steps'])} |
