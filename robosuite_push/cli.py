@@ -8,7 +8,7 @@ import signal
 import sys
 from typing import Callable, NoReturn
 
-from robosuite_push.errors import InputError
+from robosuite_push.errors import InputError, request_interrupt
 
 #: Exit status for a user's mistake (bad file, bad option).
 EXIT_INPUT = 2
@@ -46,10 +46,6 @@ def non_negative_int(text: str) -> int:
     return _int_at_least(text, 0)
 
 
-def _interrupt(signum, frame) -> NoReturn:
-    raise KeyboardInterrupt
-
-
 def was_interrupted(err: BaseException) -> bool:
     """Whether ``err`` is, or was caused by, a :class:`KeyboardInterrupt` (Ctrl-C, SIGTERM).
 
@@ -68,8 +64,10 @@ def was_interrupted(err: BaseException) -> bool:
 def run(main: Callable[[], int | None]) -> NoReturn:
     """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    # SIGTERM (a scheduler stopping the job) ends the run the way Ctrl-C does.
-    signal.signal(signal.SIGTERM, _interrupt)
+    # SIGTERM (a scheduler stopping the job) ends the run the way Ctrl-C does; both are also
+    # remembered, in case their exception lands in a finalizer, where Python drops it.
+    signal.signal(signal.SIGTERM, request_interrupt)
+    signal.signal(signal.SIGINT, request_interrupt)
     try:
         status = main()
     except InputError as err:

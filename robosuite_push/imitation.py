@@ -40,7 +40,7 @@ from robosuite_push.config import SceneConfig
 from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tree
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import unwrap
-from robosuite_push.errors import InputError, SimulationFault
+from robosuite_push.errors import InputError, SimulationFault, check_interrupt
 from robosuite_push.metrics import pre_push_motion, summary
 from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
 from robosuite_push.phases import PhaseTimer
@@ -228,6 +228,7 @@ def imitate(
             run.states.append(exe.sim.get_state().flatten())
             run.actions.append(action)
             execution.step(action)
+            check_interrupt()  # a Ctrl-C that a finalizer swallowed
             if info.kind != "push":
                 phases.add("approach", time.perf_counter() - stepped)
                 continue
