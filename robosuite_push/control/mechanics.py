@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosuite_push.control.ride import planar, wrap
+
 #: The four pushable faces (see :func:`~robosuite_push.control.ik.face_frame`).
 PUSH_AXES = (1, -1, 2, -2)
 
@@ -123,16 +125,11 @@ def pushes_for_wrench(wrench: np.ndarray, box_size, mu: float, margin: float = 0
 def twist_of(box_pose: np.ndarray, goal: np.ndarray, dt: float) -> np.ndarray:
     """(3,) the box-frame twist ``(vx, vy, ω)`` that takes a box from ``box_pose`` (7,) to
     ``goal`` (7,) (world frame) in ``dt`` seconds, planar."""
-    yaw = _yaw(box_pose[3:7])
+    yaw = planar(box_pose)[2]
     c, s = np.cos(yaw), np.sin(yaw)
     d = (np.asarray(goal[:2]) - box_pose[:2]) / dt
-    turn = (_yaw(goal[3:7]) - yaw + np.pi) % (2 * np.pi) - np.pi
+    turn = wrap(planar(goal)[2] - yaw)
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], turn / dt])
-
-
-def _yaw(q: np.ndarray) -> float:
-    w, x, y, z = q
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def wanted_motion_feasible(box_pose: np.ndarray, goal_pose: np.ndarray, push_axis: int, box_size, mu: float,

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robosuite_push.control.ride import planar, wrap
+
 
 @dataclass(frozen=True)
 class RestGate:
@@ -45,12 +47,6 @@ class RestGate:
             raise ValueError(f"RestGate: every field must be ≥ 0, got {self}")
 
 
-def _yaw(q: np.ndarray) -> float:
-    """Yaw of a unit quaternion ``(w, x, y, z)``, radians."""
-    w, x, y, z = q
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
-
 def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> int:
     """How many control steps from now, up to ``gate.lookahead + 1``, the target rests and the
     box, at ``box_pose`` (7,), is on it (0: the step now moves, or the box is off the target).
@@ -58,8 +54,7 @@ def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> int
     window = targets[: gate.lookahead + 2]
     if len(window) < 2 or np.linalg.norm(box_pose[:2] - targets[0, :2]) >= gate.max_error:
         return 0
-    yaw = np.array([_yaw(q) for q in window[:, 3:7]])
-    turns = np.abs((np.diff(yaw) + np.pi) % (2 * np.pi) - np.pi)
+    turns = np.abs(wrap(np.diff(planar(window)[:, 2])))
     still = (np.linalg.norm(np.diff(window[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
     return int(np.argmin(still)) if not still.all() else len(still)
 

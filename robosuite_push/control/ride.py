@@ -48,10 +48,15 @@ def aim_poses(box_pose: np.ndarray, targets: np.ndarray, decay: float) -> np.nda
     return ahead[1:] + error[None] * (decay ** np.arange(1, len(ahead)))[:, None]
 
 
+#: Direction of each face's inward normal from the box's +x axis, radians (faces named by the
+#: signed box axis a push on them drives the box along).
+FACE_ANGLE = {1: 0.0, -1: np.pi, 2: 0.5 * np.pi, -2: -0.5 * np.pi}
+
+
 def face_axes(yaw: np.ndarray, push_axis: int) -> tuple[np.ndarray, np.ndarray]:
     """The pushed face's inward normal and tangent (normal turned +90° about z), (..., 2) each,
     for boxes of yaw (...,) radians."""
-    angle = np.asarray(yaw, dtype=float) + {1: 0.0, -1: np.pi, 2: 0.5 * np.pi, -2: -0.5 * np.pi}[push_axis]
+    angle = np.asarray(yaw, dtype=float) + FACE_ANGLE[push_axis]
     normal = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     return normal, np.stack([-normal[..., 1], normal[..., 0]], axis=-1)
 

@@ -29,6 +29,7 @@ from scipy.spatial.transform import Rotation
 
 from robosuite_push.config import SceneConfig
 from robosuite_push.control.faces import dominant_push_axis
+from robosuite_push.control.ride import face_axes, planar
 from robosuite_push.env.pusher import ROD_RADIUS
 from robosuite_push.errors import InputError
 
@@ -129,16 +130,10 @@ def place_motion(motions: np.ndarray, scene: SceneConfig, heading_deg: float, ce
     return np.hstack([positions, quats])
 
 
-def _yaws(poses: np.ndarray) -> np.ndarray:
-    """(T,) yaw of poses (T, 7), radians."""
-    w, x, y, z = poses[:, 3], poses[:, 4], poses[:, 5], poses[:, 6]
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 def box_clearance(points_xy: np.ndarray, pose: np.ndarray, box_size) -> np.ndarray:
     """(N,) distance in the table plane from each point (N, 2) to the footprint of a box at
     ``pose`` (7,) of extents ``box_size`` (3,), metres (0 inside it)."""
-    yaw = _yaws(pose[None])[0]
+    yaw = planar(pose)[2]
     c, s = np.cos(yaw), np.sin(yaw)
     rel = np.atleast_2d(points_xy) - pose[:2]
     local = np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]])
@@ -149,8 +144,7 @@ def box_clearance(points_xy: np.ndarray, pose: np.ndarray, box_size) -> np.ndarr
 def pusher_points(poses: np.ndarray, push_axis: int, box_size) -> np.ndarray:
     """(T, 2) where the rod's axis is when it touches the centre of face ``push_axis`` (see
     :func:`~robosuite_push.control.ik.face_frame`) of the box at each pose (T, 7), metres."""
-    yaw = _yaws(poses) + {1: 0.0, -1: np.pi, 2: 0.5 * np.pi, -2: -0.5 * np.pi}[push_axis]
-    normal = np.column_stack([np.cos(yaw), np.sin(yaw)])
+    normal, _ = face_axes(planar(poses)[:, 2], push_axis)
     return poses[:, :2] - normal * (0.5 * float(box_size[abs(push_axis) - 1]) + ROD_RADIUS)
 
 

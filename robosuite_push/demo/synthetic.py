@@ -52,6 +52,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from robosuite_push.config import SceneConfig, TagPlacement
 from robosuite_push.control.approach import approach_waypoints
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
+from robosuite_push.control.ride import FACE_ANGLE
 from robosuite_push.demo.io import Demo, write_demo
 from robosuite_push.demo.placement import Placement
 from robosuite_push.errors import InputError
@@ -297,9 +298,7 @@ def camera_intrinsics(camera: CameraSetup, tag_size_m: float, tag_id: int = 0):
 def start_pose(config: SyntheticConfig, yaw_jitter_rad: float = 0.0) -> np.ndarray:
     """(7,) start pose of the box (world frame), its ``push_axis`` along ``heading_deg`` turned by
     ``yaw_jitter_rad``, resting on the table."""
-    axis = config.profile.push_axis
-    axis_yaw = {1: 0.0, -1: np.pi, 2: 0.5 * np.pi, -2: -0.5 * np.pi}[axis]
-    yaw = np.deg2rad(config.heading_deg) - axis_yaw + yaw_jitter_rad
+    yaw = np.deg2rad(config.heading_deg) - FACE_ANGLE[config.profile.push_axis] + yaw_jitter_rad
     quat = np.roll(Rotation.from_euler("z", yaw).as_quat(), 1)
     return np.array([*config.start_xy, config.hidden_scene.box_rest_z(), *quat])
 

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from robosuite_push.control.ik import Push
+from robosuite_push.control.ride import planar
 from robosuite_push.search.planner import PushPlanner
 
 
@@ -350,8 +351,7 @@ def auto_method(target_poses: np.ndarray) -> str:
     """``"paper"`` for a demo (T, 7) whose target turns less than :data:`AUTO_TURN_DEG`, else
     ``"plan"``. On a push that hardly turns the report's force search holds the box's sideways
     position best; a ride holds the yaw, which only a turning push needs."""
-    q = np.asarray(target_poses, dtype=float)[:, 3:7]
-    yaw = np.unwrap(np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
+    yaw = np.unwrap(planar(target_poses)[:, 2])
     return "paper" if np.degrees(np.ptp(yaw)) < AUTO_TURN_DEG else "plan"
 
 
