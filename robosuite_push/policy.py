@@ -344,22 +344,17 @@ class VideoImitationPolicy:
             yield hold_action(goal)
 
     def _push(self, i: int, box_pose: np.ndarray) -> np.ndarray:
-        """Search push ``i`` from the env's state now: every candidate simulated in a search env
-        restored to it, the best kept (report, eq. 2–3)."""
-        env, method, evaluator, config = self._env, self.method, self.evaluator, self.config
-        targets = self.target_poses
+        """Push ``i`` from the env's state now: held while the target rests (the rest gate), else
+        chosen by the method, every candidate simulated in a search env restored to this state
+        (report, eq. 2–3)."""
+        env, method, targets = self._env, self.method, self.target_poses
         env.set_target(targets[i + 1])
         snapshot = take_snapshot(env)
         centre, normal, tangent = face_frame(box_pose, self.push_axis, self._box_size)
-        if config.rest_gate is not None and method.searches:
-            resting = rest_ahead(targets[i:], box_pose, config.rest_gate)
-            if resting > config.rest_gate.lookahead:  # behind the face
-                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
-                                  pre_contact(box_pose, self.push_axis, self._geometry))
-            if resting > 0:  # the target moves soon: on the face, pressed lightly
-                place = centre - normal * (ROD_RADIUS - config.rest_gate.preload)
-                return self._hold(i, snapshot, box_pose, Push(0.0, centre, normal),
-                                  np.array([place[0], place[1], self._geometry.site_z]))
+        held = Push(0.0, centre, normal)
+        goal = self._rest_goal(targets[i:], box_pose, centre, normal) if method.searches else None
+        if goal is not None:
+            return self._record(i, snapshot, hold_action(goal), held, simulated=False, held=True)
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
                           normal=normal, tangent=tangent,
@@ -367,59 +362,73 @@ class VideoImitationPolicy:
                           push_axis=self.push_axis, box_size=tuple(self._box_size), targets=targets[i:],
                           velocities=self._target_vel[i:], rod=self._eef(), lag=self._lag, site_z=self._geometry.site_z,
                           control_freq=CONTROL_FREQ)
-        best_push, best_action, best_cost = None, None, np.inf
-        predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
-        planned = hasattr(method, "plan")
-        if planned:  # a planner simulates its own candidates
-            choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: evaluator.simulate(
+        if hasattr(method, "plan"):  # a planner simulates its own candidates
+            choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: self.evaluator.simulate(
                 snapshot, pushes, paths, horizon))
-            best_push, best_action, best_cost, predicted = choice.push, choice.action, choice.cost, choice.predicted
+            push, action, cost, predicted = choice.push, choice.action, choice.cost, choice.predicted
         else:
-            method.begin(ctx, self._rng)
-        while not planned and (pushes := method.ask()):
+            push, action, cost, predicted = self._ask_tell(ctx, snapshot)
+        return self._record(i, snapshot, action, push, simulated=method.searches, cost=cost, predicted=predicted)
+
+    def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
+                   normal: np.ndarray) -> np.ndarray | None:
+        """Where the rod holds (3,), world frame, m, while the ``targets`` (L, 7) from now rest
+        (:func:`~robosuite_push.control.rest.rest_ahead`): behind the face, then, once the target
+        moves within the gate's lookahead, on it, pressed lightly; ``None``: push."""
+        gate = self.config.rest_gate
+        if gate is None:
+            return None
+        resting = rest_ahead(targets, box_pose, gate)
+        if resting > gate.lookahead:
+            return pre_contact(box_pose, self.push_axis, self._geometry)
+        if resting > 0:
+            place = centre - normal * (ROD_RADIUS - gate.preload)
+            return np.array([place[0], place[1], self._geometry.site_z])
+        return None
+
+    def _ask_tell(self, ctx: StepContext, snapshot) -> tuple[Push, np.ndarray, float, np.ndarray]:
+        """The method's ask/tell loop at step ``ctx.step``: the best push, its OSC action (6,), its
+        cost (NaN for a method that does not search) and the search env's box pose after it (7,)
+        (NaN if not simulated)."""
+        method, config, i = self.method, self.config, ctx.step
+        ahead = slice(i + 1, i + 1 + config.horizon)
+        targets, velocities = self.target_poses[ahead], self._target_vel[ahead]
+        best_push, best_action, best_cost, predicted = None, None, np.inf, np.full(7, np.nan)
+        method.begin(ctx, self._rng)
+        while pushes := method.ask():
             if not method.searches:
-                best_push, best_action = pushes[0], push_action(env, pushes[0], self._geometry)
+                best_push, best_action = pushes[0], push_action(self._env, pushes[0], self._geometry)
                 continue
-            aims = steer_targets(box_pose, targets[i + 1: i + 1 + config.horizon], config.steer_gain)
-            costs, actions, outcomes = evaluator.evaluate(snapshot, pushes, aims,
-                                                          self._target_vel[i + 1: i + 1 + config.horizon])
+            aims = steer_targets(ctx.box_pose, targets, config.steer_gain)
+            costs, actions, outcomes = self.evaluator.evaluate(snapshot, pushes, aims, velocities)
             costs += np.array([p.penalty for p in pushes])
             method.tell(pushes, costs)
             k = int(np.argmin(costs))
             if costs[k] < best_cost:
-                best_push, best_action, best_cost = pushes[k], actions[k], float(costs[k])
-                predicted = outcomes[k]
+                best_push, best_action, best_cost, predicted = pushes[k], actions[k], float(costs[k]), outcomes[k]
         if best_action is None:
             raise SimulationFault(f"step {i}: every candidate push faulted in the search env "
-                                  f"({evaluator.rejected})", step=i)
-        if self.identifier is not None:
-            with self.phases("identification"):
-                if not method.searches:
-                    predicted = evaluator.predict(snapshot, best_action)
-                self.identifier.apply(np.zeros(3))
-                nominal_predicted = evaluator.predict(snapshot, best_action)
-                self.identifier.apply()
-        self._pending = (snapshot, best_action)
-        self._next_step = i + 1
-        self.last = ActionInfo("push", i, self.push_axis, push=best_push,
-                               cost=best_cost if method.searches else float("nan"),
-                               predicted=predicted, nominal_predicted=nominal_predicted)
-        return best_action
+                                  f"({self.evaluator.rejected})", step=i)
+        return best_push, best_action, best_cost if method.searches else float("nan"), predicted
 
-    def _hold(self, i: int, snapshot, box_pose: np.ndarray, push: Push, goal: np.ndarray) -> np.ndarray:
-        """Push ``i`` while the target rests: the rod holds at ``goal`` (3,), world frame, m."""
-        action = hold_action(goal)
-        predicted, nominal_predicted = np.full(7, np.nan), np.full(7, np.nan)
+    def _record(self, i: int, snapshot, action: np.ndarray, push: Push, simulated: bool, cost: float = float("nan"),
+                predicted: np.ndarray | None = None, held: bool = False) -> np.ndarray:
+        """Push ``i`` is ``action`` (6,) from ``snapshot``: keep it for identification and
+        :attr:`last`. With identification, the search env's predictions of it: with the estimate
+        (unless the search ``simulated`` it already, ``predicted``) and with the nominal model."""
+        predicted = np.full(7, np.nan) if predicted is None else predicted
+        nominal_predicted = np.full(7, np.nan)
         if self.identifier is not None:
             with self.phases("identification"):
-                predicted = self.evaluator.predict(snapshot, action)
+                if not simulated:
+                    predicted = self.evaluator.predict(snapshot, action)
                 self.identifier.apply(np.zeros(3))
                 nominal_predicted = self.evaluator.predict(snapshot, action)
                 self.identifier.apply()
         self._pending = (snapshot, action)
         self._next_step = i + 1
-        self.last = ActionInfo("push", i, self.push_axis, push=push, predicted=predicted,
-                               nominal_predicted=nominal_predicted, held=True)
+        self.last = ActionInfo("push", i, self.push_axis, push=push, cost=cost, predicted=predicted,
+                               nominal_predicted=nominal_predicted, held=held)
         return action
 
     # ------------------------------------------------------------------ helpers
