@@ -39,7 +39,9 @@ from tqdm import tqdm
 from robosuite_push.config import SceneConfig
 from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tree
 from robosuite_push.env.execution import make_execution_env
-from robosuite_push.env.factory import unwrap
+from robosuite_push.control.mechanics import wanted_motion_feasible
+from robosuite_push.env.factory import CONTROL_FREQ, unwrap
+from robosuite_push.env.pusher import ROD_FRICTION
 from robosuite_push.errors import InputError, SimulationFault, check_interrupt
 from robosuite_push.metrics import pre_push_motion, summary
 from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
@@ -260,7 +262,7 @@ def imitate(
     pushes = np.flatnonzero(~a["held"])
     first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
     infeasible = _infeasible_steps(env_info, achieved, target_poses, a["push_axes"], pushes)
-    metrics.update(pre_push_motion(achieved[first], target_poses[0]))
+    metrics.update(pre_push_motion(achieved[first], np.asarray(env_info["box_init_pose"], dtype=float)))
     wall = run.elapsed + time.perf_counter() - start
     times = phases.merged(policy.phases)
     times["other"] += wall - sum(times.values())  # what no phase above took
@@ -288,8 +290,6 @@ def imitate(
     )
 
 
-#: The rod's own sliding friction (``env/assets/push_rod.xml``); against the box MuJoCo takes the larger.
-_ROD_FRICTION = 0.3
 #: Control steps ahead the wanted motion of a step is taken to (:func:`_infeasible_steps`).
 _WANTED_AHEAD = 2
 
@@ -300,11 +300,8 @@ def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: n
     where it was to the target two steps on, outside the face's motion cone by the
     quasi-static model (:func:`~robosuite_push.control.mechanics.wanted_motion_feasible`;
     friction cone of the rod–box contact's nominal coefficient)."""
-    from robosuite_push.control.mechanics import wanted_motion_feasible
-    from robosuite_push.env.factory import CONTROL_FREQ
-
     scene = SceneConfig.from_dict(env_info["scene"])
-    mu = env_info.get("pusher_friction") or max(float(scene.box_friction[0]), _ROD_FRICTION)
+    mu = env_info.get("pusher_friction") or max(float(scene.box_friction[0]), ROD_FRICTION)
     last = len(targets) - 1
     return int(sum(not wanted_motion_feasible(achieved[i], targets[min(i + _WANTED_AHEAD, last)], int(push_axes[i]),
                                               scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))

@@ -42,8 +42,8 @@ def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float]:
 
 
 def pre_push_motion(before: np.ndarray, start: np.ndarray) -> dict[str, float]:
-    """How far the box moved in the table plane before the first push: from the demo's start
-    pose ``start`` (7,) to its pose ``before`` (7,) the first push. Millimetres (x, y) and
+    """How far the box moved in the table plane before the first push: from its start pose
+    ``start`` (7,) (``env_info["box_init_pose"]``) to its pose ``before`` (7,) the first push. Millimetres (x, y) and
     degrees (yaw), for people; a clean start leaves both at zero."""
     before, start = np.asarray(before, dtype=float)[None], np.asarray(start, dtype=float)[None]
     return {

@@ -8,6 +8,7 @@ axis; the end-effector site (``grip_site``) lies on the axis :data:`TIP_TO_SITE`
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from robosuite.models.grippers import register_gripper
@@ -19,6 +20,10 @@ TIP_TO_SITE = 0.032
 """Distance along the rod from its lowest point to the end-effector site, metres."""
 
 _XML = Path(__file__).resolve().parent / "assets" / "push_rod.xml"
+
+ROD_FRICTION = float(ET.parse(_XML).find(".//geom[@name='rod_collision']").get("friction").split()[0])
+"""The rod's own sliding friction coefficient (its collision geom in ``assets/push_rod.xml``);
+against the box MuJoCo takes the larger of the two geoms' coefficients."""
 
 
 @register_gripper
