@@ -24,7 +24,8 @@ from robosuite_push.outputs.plots import plot_trajectory
 from robosuite_push.outputs.result import result_demo
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.identification import IdentificationConfig
-from robosuite_push.search.methods import METHODS, ConstantPush, make_method
+from robosuite_push.cli import METHOD_NAMES
+from robosuite_push.search.methods import ConstantPush, make_method
 
 OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
 #: Progress of a running job, in its folder (removed when the outputs are written): plain data in
@@ -74,8 +75,8 @@ class JobSettings:
     baseline: bool = False
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS and self.method != "auto":
-            raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHODS)})")
+        if self.method not in METHOD_NAMES:
+            raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHOD_NAMES)})")
         if self.samples is not None and self.samples < 1:
             raise InputError(f"--samples: must be at least 1, got {self.samples}")
         if self.horizon < 1 or self.workers < 1:

@@ -24,10 +24,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import METHOD_NAMES, ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
-METHODS = ("auto", "plan", "paper", "cem", "cma", "baseline")
 
 
 def main() -> int:
@@ -35,7 +34,7 @@ def main() -> int:
     jobs = parser.add_argument_group("jobs: a job file, or the cross product of --demo, --method and --seed")
     jobs.add_argument("--jobs", metavar="FILE", help="JSON or YAML job file (see docs/batch.md)")
     jobs.add_argument("--demo", nargs="+", default=None, help="demo files (demos/default.hdf5)")
-    jobs.add_argument("--method", nargs="+", default=None, choices=METHODS, help="search methods (auto)")
+    jobs.add_argument("--method", nargs="+", default=None, choices=METHOD_NAMES, help="search methods (auto)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
     settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (the method's own: plan 22, paper/cem/cma 100)")

@@ -25,13 +25,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, default_workers, positive_int, run, was_interrupted  # noqa: E402
+from robosuite_push.cli import (  # noqa: E402
+    METHOD_NAMES, ArgumentParser, default_workers, positive_int, run, was_interrupted,
+)
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 #: The demo --from-video makes, in the output folder.
 FROM_VIDEO_DEMO = "demo.hdf5"
-METHODS = ("auto", "plan", "paper", "cem", "cma", "baseline")
 
 
 def demo_from_video_into(out: Path, args) -> Path:
@@ -59,7 +60,7 @@ def main() -> int:
     parser.add_argument("--demo", help="demo file (default: demos/default.hdf5)")
     parser.add_argument("--from-video", metavar="VIDEO",
                         help="make the demo from this video first (needs --camera; see video_to_demo.py)")
-    parser.add_argument("--method", default="auto", choices=METHODS,
+    parser.add_argument("--method", default="auto", choices=METHOD_NAMES,
                         help="auto (default: paper for a push that turns less than 10 deg, else plan), plan (the "
                              "ride planner), paper (the report's random search), cem, cma, baseline")
     parser.add_argument("--samples", type=positive_int, default=None,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from robosuite_push.cli import METHOD_NAMES
 from robosuite_push.control.ik import face_frame
 from robosuite_push.imitation import target_velocities
 from robosuite_push.search.methods import (DEFAULT_SAMPLES, CEMSearch, CMASearch, ConstantPush, PaperSearch,
@@ -88,3 +89,10 @@ def test_target_velocities_are_central_differences():
     assert v.shape == (6, 3)
     np.testing.assert_allclose(v[1:-1, 1], 0.1 + t[1:-1], atol=1e-12)
     np.testing.assert_allclose(v[:, [0, 2]], 0.0)
+
+
+def test_the_method_names_of_the_scripts_are_the_methods():
+    """``--method`` accepts ``auto`` and exactly the methods make_method builds."""
+    from robosuite_push.search.methods import METHODS
+
+    assert set(METHOD_NAMES) == {"auto", *METHODS} and len(METHOD_NAMES) == len(METHODS) + 1
