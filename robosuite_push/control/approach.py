@@ -11,8 +11,8 @@ millimetres from it. Two forms:
   :attr:`ApproachSettings.gap` further back than its place, waits until it has settled there,
   and only then moves in, slowly, at pushing height. Lowered straight onto its place, it can
   catch the face's top edge and knock the box by millimetres before the first push.
-- :func:`approach_waypoints` and :func:`recontact_waypoints`, open loop (a fixed goal sequence,
-  for recordings that must not depend on the arm: the synthetic demo, benchmark set-ups).
+- :func:`approach_waypoints`, open loop (a fixed goal sequence, for recordings that must not
+  depend on the arm: the synthetic demo, benchmark set-ups).
 
 Frames and units: world frame, metres, seconds; goals are end-effector site positions (3,).
 """
@@ -150,24 +150,3 @@ def approach_waypoints(
         points.append(_segment(a, b, geometry.approach_speed, control_freq))
     points.append(np.tile(np.asarray(pre_contact, dtype=float), (settle_steps, 1)))
     return np.concatenate(points)[1:]
-
-
-def recontact_waypoints(
-    eef_pos: np.ndarray, normal: np.ndarray, pre_contact: np.ndarray, geometry: PushGeometry, control_freq: float
-) -> np.ndarray:
-    """End-effector goals (K, 3) that take the rod off the face it pushes and to another one,
-    open loop: straight back from the face by ``geometry.backoff`` (so it does not rub the box
-    on the way up), then as :func:`approach_waypoints`.
-
-    Args:
-        eef_pos: (3,) current end-effector position, metres.
-        normal: (3,) inward normal of the face being left (horizontal, unit).
-        pre_contact: (3,) end-effector position behind the new face, at pushing height.
-        geometry: gives the back-off, safe height and speed.
-        control_freq: control steps per second; one goal per step.
-    """
-    eef_pos = np.asarray(eef_pos, dtype=float)
-    away = eef_pos - geometry.backoff * np.asarray(normal, dtype=float)
-    n = max(1, int(np.ceil(geometry.backoff / (geometry.approach_speed / control_freq))))
-    back = eef_pos + (away - eef_pos) * (np.arange(1, n + 1)[:, None] / n)
-    return np.concatenate([back, approach_waypoints(away, pre_contact, geometry, control_freq)])

@@ -1,0 +1,46 @@
+"""The closed-loop way to a face (robosuite_push.control.approach.ApproachPath): a re-contact
+from the face being pushed to another one backs off, goes round and never touches the box."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosuite_push.control.approach import ApproachPath
+from robosuite_push.control.ik import Push, face_frame, hold_action, pre_contact, push_action
+from robosuite_push.env.factory import CONTROL_FREQ, env_info, make_env
+from robosuite_push.env.pusher import ROD_RADIUS
+from tests.conftest import approach, box_at, rod_box_force
+
+
+@pytest.mark.parametrize("new_axis", [-2, 1, -1])
+def test_recontact_goes_around_without_touching_the_box(scene, new_axis):
+    """Pressed on the -y face (push +2), the rod backs off, goes round and ends behind the
+    opposite or a side face, as the policy's re-contact does; the box does not move and the rod
+    never touches it."""
+    start = box_at(scene, y=-0.1, yaw=0.3)
+    env = make_env(env_info(scene, start))
+    geometry, centre, normal = approach(env, scene, push_axis=2)
+    for _ in range(10):  # touching the face, pressing lightly (the box does not slide at 1 N)
+        env.step(push_action(env, Push(1.0, centre, normal), geometry))
+    assert np.linalg.norm(rod_box_force(env)) > 0.0
+    before = env.box_pose
+    new_centre, new_normal, _ = face_frame(before, new_axis, scene.box_size)
+
+    def eef():
+        return np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+
+    path = ApproachPath.to_face(eef(), before, new_axis, geometry, CONTROL_FREQ, leave_normal=normal)
+    np.testing.assert_allclose(path.end, pre_contact(before, new_axis, geometry))
+    goal = path.next_goal(eef())
+    assert (goal - eef()) @ normal < 0.0  # the first move is straight back from the face
+    touched, k = [], 0
+    while goal is not None:
+        env.step(hold_action(goal))
+        if k > 3:  # the first steps still leave the face
+            touched.append(np.linalg.norm(rod_box_force(env)))
+        goal, k = path.next_goal(eef()), k + 1
+    assert max(touched) == 0.0
+    assert np.linalg.norm(env.box_pose[:3] - before[:3]) < 5e-4
+    gap = (new_centre - eef()) @ new_normal - ROD_RADIUS
+    assert 0.0 < gap < 2 * geometry.standoff
