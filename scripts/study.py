@@ -4,11 +4,14 @@ mean position and yaw error, averaged over the seeds of the execution env's gap.
 
     python scripts/study.py --demos demos/default.hdf5 --methods paper baseline --seeds 0 1 2 3 4
     python scripts/study.py --demos demos/s_curve.hdf5 --methods paper cem cma --samples 10 30 100
+    python scripts/study.py --demos demos/human/*.hdf5 --methods auto --start-offset 5 -5 2
 
 Each job's result goes to OUT/<demo>/<method>_n<samples>_h<horizon>_s<seed>/ (skipped when it
 is already there, so a study resumes); a run that faults (the box tipped or left the table) leaves
 fault.json there and is counted in the table's last column, its seed left out of the means; the
-table is printed as Markdown and written to OUT/<name>.md and OUT/<name>.json.
+table is printed as Markdown and written to OUT/<name>.md and OUT/<name>.json. With
+``--start-offset`` the box starts that far from where each demo says (the targets unchanged), a
+start the demo does not dictate; the moved demos are written to OUT/moved_starts/.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import METHOD_NAMES, ArgumentParser, positive_int, run  # noqa: E402
 
 
 #: What a faulted job leaves in its folder.
@@ -33,7 +36,8 @@ FAULT_FILE = "fault.json"
 def main() -> int:
     parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
-    parser.add_argument("--methods", nargs="+", default=["plan", "baseline"], help="methods (plan baseline)")
+    parser.add_argument("--methods", nargs="+", default=["auto", "baseline"],
+                        help="methods (auto baseline: imitate.py's default and the constant push)")
     parser.add_argument("--samples", nargs="+", type=positive_int, default=None,
                         help="evaluations per step (default: each method's own, plan 22, paper/cem/cma 100)")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="gap seeds (0-4)")
@@ -48,6 +52,8 @@ def main() -> int:
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help="the rod's sliding friction against the box (default: the box's own)")
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
+    parser.add_argument("--start-offset", nargs=3, type=float, default=None, metavar=("DX_MM", "DY_MM", "DYAW_DEG"),
+                        help="move the box's start from the demo's by this much (world frame), targets unchanged")
     parser.add_argument("--workers", type=positive_int, default=1, help="parallel search envs per job (1)")
     parser.add_argument("--out", default=str(ROOT / "out" / "study"), help="results folder (out/study)")
     parser.add_argument("--name", default="table", help="file name of the table (table)")
@@ -60,11 +66,11 @@ def main() -> int:
     from robosuite_push.errors import InputError
     from robosuite_push.errors import SimulationFault
     from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
-    from robosuite_push.search.methods import DEFAULT_SAMPLES, METHODS
+    from robosuite_push.search.methods import DEFAULT_SAMPLES
 
-    unknown = [m for m in args.methods if m not in METHODS and m != "auto"]
+    unknown = [m for m in args.methods if m not in METHOD_NAMES]
     if unknown:
-        raise InputError(f"--methods: unknown method {unknown[0]!r} (one of {', '.join(METHODS)})")
+        raise InputError(f"--methods: unknown method {unknown[0]!r} (one of {', '.join(METHOD_NAMES)})")
 
     # every check before any work, and before the output folder is made
     if not args.name or Path(args.name).name != args.name or args.name in (".", ".."):
@@ -81,6 +87,11 @@ def main() -> int:
         if stems.setdefault(Path(demo).stem, demo) != demo:
             raise InputError(f"{demo}: same name as {stems[Path(demo).stem]}; their results would share "
                              f"{out / Path(demo).stem}/")
+    if args.start_offset is not None:  # checked like the demos themselves, before any work
+        moved = {demo: (out / "moved_starts" / Path(demo).name, moved_start(read_demo(demo), *args.start_offset))
+                 for demo in dict.fromkeys(args.demos)}
+        for demo, (_, moved_demo) in moved.items():
+            check_demo_reachable(moved_demo, f"{demo} (start moved by --start-offset)")
     jobs = []
     for demo in args.demos:
         for method in args.methods:
@@ -95,12 +106,20 @@ def main() -> int:
                         pusher_friction=args.pusher_friction)
                     tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
+                    tag += "" if args.start_offset is None else "_start{:g},{:g},{:g}".format(*args.start_offset)
                     folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise InputError(f"{out}: cannot make the folder ({err.strerror})") from None
+    if args.start_offset is not None:
+        from robosuite_push.demo.io import write_demo
+
+        (out / "moved_starts").mkdir(exist_ok=True)
+        for path, moved_demo in moved.values():
+            write_demo(path, moved_demo)
+        jobs = [(str(moved[demo][0]), *rest) for demo, *rest in jobs]
     rows: dict[tuple[str, str, int], list[dict]] = {}
     faults: dict[tuple[str, str, int], int] = {}
     for demo, method, samples, settings, folder in tqdm(jobs, desc="study", unit="job"):
@@ -156,6 +175,21 @@ def main() -> int:
     (out / f"{args.name}.json").write_text(json.dumps(table, indent=2) + "\n")
     print(text)
     return 0
+
+
+def moved_start(demo, dx_mm: float, dy_mm: float, dyaw_deg: float):
+    """``demo`` with the box's start pose (``env_info["box_init_pose"]``) moved by ``dx_mm``,
+    ``dy_mm`` (world frame, millimetres) and turned by ``dyaw_deg`` about world z, its targets
+    unchanged."""
+    import dataclasses
+
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    pose = np.asarray(demo.env_info["box_init_pose"], dtype=float)
+    quat = (Rotation.from_euler("z", dyaw_deg, degrees=True) * Rotation.from_quat(np.roll(pose[3:], -1))).as_quat()
+    moved = [pose[0] + 1e-3 * dx_mm, pose[1] + 1e-3 * dy_mm, pose[2], *np.roll(quat, 1)]
+    return dataclasses.replace(demo, env_info={**demo.env_info, "box_init_pose": [float(v) for v in moved]})
 
 
 if __name__ == "__main__":
