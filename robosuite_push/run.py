@@ -115,8 +115,9 @@ def with_pusher_friction(demo: Demo, mu: float | None) -> Demo:
 
 
 def check_demo_reachable(demo, source: str) -> None:
-    """Raise :class:`InputError` if the demo's target leaves the table or the Panda's reach, or
-    its box starts where the robot's start pose would touch it."""
+    """Raise :class:`InputError` if the demo's target or its box's start (the first target, unless
+    the start was moved) leaves the table or the Panda's reach, or its box starts where the robot's
+    start pose would touch it."""
     import numpy as np
 
     from robosuite_push.config import SceneConfig
@@ -127,7 +128,9 @@ def check_demo_reachable(demo, source: str) -> None:
     scene = SceneConfig.from_dict(demo.env_info["scene"], source=source)
     env = make_env(demo.env_info)
     robot = RobotStart.of_env(env)
-    check_reachable(demo.target_poses, scene, dominant_push_axis(demo.target_poses), np.array(robot.base_xy), source)
+    axis, base = dominant_push_axis(demo.target_poses), np.array(robot.base_xy)
+    check_reachable(demo.target_poses, scene, axis, base, source)
+    check_reachable(env.box_pose[None], scene, axis, base, f"{source}, its start")
     check_clear_start(env.box_pose, scene, robot, source)
 
 
