@@ -294,14 +294,20 @@ def imitate(
 _WANTED_AHEAD = 2
 
 
+def contact_friction(env_info: dict[str, Any]) -> float:
+    """The nominal rod–box sliding friction of a demo's world: its ``pusher_friction`` if set,
+    else the larger of the box's and the rod's (MuJoCo takes the larger of two geoms')."""
+    scene = SceneConfig.from_dict(env_info["scene"])
+    return float(env_info.get("pusher_friction") or max(float(scene.box_friction[0]), ROD_FRICTION))
+
+
 def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: np.ndarray, push_axes: np.ndarray,
                       pushes: np.ndarray) -> int:
     """How many pushes were asked for a motion the rod cannot make from its face: the box from
     where it was to the target two steps on, outside the face's motion cone by the
     quasi-static model (:func:`~robosuite_push.control.mechanics.wanted_motion_feasible`;
     friction cone of the rod–box contact's nominal coefficient)."""
-    scene = SceneConfig.from_dict(env_info["scene"])
-    mu = env_info.get("pusher_friction") or max(float(scene.box_friction[0]), ROD_FRICTION)
+    scene, mu = SceneConfig.from_dict(env_info["scene"]), contact_friction(env_info)
     last = len(targets) - 1
     return int(sum(not wanted_motion_feasible(achieved[i], targets[min(i + _WANTED_AHEAD, last)], int(push_axes[i]),
                                               scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))
@@ -336,5 +342,5 @@ def config_dict(method: Method, config: ImitationConfig) -> dict[str, Any]:
     return {"method": asdict(method), "imitation": asdict(config)}
 
 
-__all__ = ["ImitationConfig", "ImitationResult", "SimulationFault", "imitate", "dominant_push_axis", "steer_targets",
+__all__ = ["ImitationConfig", "ImitationResult", "SimulationFault", "contact_friction", "imitate", "dominant_push_axis", "steer_targets",
            "target_velocities"]

@@ -147,3 +147,16 @@ def test_an_interrupt_wrapped_by_numba_still_counts_as_one():
         assert was_interrupted(err)
     assert not was_interrupted(SystemError("other"))
     assert not was_interrupted(ValueError())
+
+
+def test_feasibility_reads_every_demo_before_printing(tmp_path):
+    proc = run_script("feasibility.py", ROOT / "demos" / "default.hdf5", tmp_path / "gone.hdf5")
+    assert_clean_error(proc, "gone.hdf5", "not found")
+    assert proc.stdout == ""
+    assert_clean_error(run_script("feasibility.py", ROOT / "demos" / "default.hdf5", "--mu", "-1"), "--mu")
+    table = run_script("feasibility.py", ROOT / "demos" / "default.hdf5", ROOT / "demos" / "human" / "s_bend30.hdf5")
+    assert table.returncode == 0, table.stderr
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+            for line in table.stdout.splitlines()[2:]}
+    assert rows["default"][1] == rows["default"][2] and rows["default"][-1] == "–"  # every moving step feasible
+    assert int(rows["s_bend30"][4]) > int(rows["s_bend30"][1]) / 2  # it turns faster than a rod can turn it

@@ -143,3 +143,48 @@ def wanted_motion_feasible(box_pose: np.ndarray, goal_pose: np.ndarray, push_axi
         return True
     wrench = friction_wrench(twist, support_points(box_size))
     return pushes_for_wrench(wrench, box_size, mu, margin)[PUSH_AXES.index(push_axis)].feasible
+
+
+#: What :func:`path_feasibility` finds of a step of a path.
+STILL, FEASIBLE, OUTSIDE_CONE, OFF_FACE = "still", "feasible", "outside the cone", "off the face"
+
+
+def path_feasibility(target_poses: np.ndarray, box_size, mu: float, dt: float, ahead: int = 2,
+                     margin: float = 0.0, still: float = 0.005) -> list[str]:
+    """Which steps of a path a point pusher can make at all, from any contact on any face, by the
+    quasi-static model of this module: the motion of step ``i`` is the twist from
+    ``target_poses[i]`` to ``target_poses[i + ahead]``.
+
+    Args:
+        target_poses: (T, 7) the path, world frame.
+        box_size: (3,) box extents, metres.
+        mu: the pusher–box friction coefficient (the cone's half-angle is ``atan mu``).
+        dt: seconds between two poses of the path.
+        ahead: steps the motion of a step is taken over (smooths a tremor).
+        margin: metres kept from the faces' edges.
+        still: m/s; slower motions need no push.
+
+    Returns:
+        (T − ahead,) one of :data:`STILL`, :data:`FEASIBLE` (some face can make it),
+        :data:`OUTSIDE_CONE` (every face that could push it would have to push outside its friction
+        cone: the path slides the box more sideways than the rod can drag it) and
+        :data:`OFF_FACE` (a push inside a cone would have to touch beyond a face's edge: the path
+        turns faster, for its speed, than an off-centre push turns the box, or slides it so far
+        sideways that the push's line through the centre leaves the face).
+    """
+    target_poses = np.asarray(target_poses, dtype=float)
+    points = support_points(box_size)
+    out = []
+    for i in range(len(target_poses) - ahead):
+        twist = twist_of(target_poses[i], target_poses[i + ahead], ahead * dt)
+        if np.hypot(twist[0], twist[1]) < still:
+            out.append(STILL)
+            continue
+        pushes = pushes_for_wrench(friction_wrench(twist, points), box_size, mu, margin)
+        if any(p.feasible for p in pushes):
+            out.append(FEASIBLE)
+        elif any(p.push_side and p.in_cone for p in pushes):
+            out.append(OFF_FACE)
+        else:
+            out.append(OUTSIDE_CONE)
+    return out
