@@ -73,8 +73,9 @@ def ride_goals(aims: np.ndarray, push_axis: int, box_size, offset: np.ndarray, d
         aims: (H, 3) ``[x, y, yaw]`` (:func:`aim_poses`).
         push_axis: the face.
         box_size: (3,) box extents, metres.
-        offset: (N,) contact offsets along the face's tangent from its centre, metres.
-        depth: (N,) how far the rod presses into the face, metres.
+        offset: (N,) contact offsets along the face's tangent from its centre, metres; or (N, H),
+            one per step (a ride whose contact moves).
+        depth: (N,) or (N, H) how far the rod presses into the face, metres.
         rod_now: (3,) the end-effector's position now (the first step's speed is from it).
         lag: (3,) the controller's ``kd / kp`` per axis, seconds.
         site_z: world height of the end-effector site while pushing, metres.
@@ -82,7 +83,8 @@ def ride_goals(aims: np.ndarray, push_axis: int, box_size, offset: np.ndarray, d
     """
     normal, tangent = face_axes(aims[:, 2], push_axis)  # (H, 2)
     half = 0.5 * float(box_size[abs(push_axis) - 1])
-    offset, depth = np.asarray(offset, dtype=float)[:, None, None], np.asarray(depth, dtype=float)[:, None, None]
+    offset, depth = (np.asarray(a, dtype=float) for a in (offset, depth))
+    offset, depth = (a[:, None, None] if a.ndim == 1 else a[..., None] for a in (offset, depth))
     rods = aims[None, :, :2] - normal[None] * (half + ROD_RADIUS - depth) + tangent[None] * offset  # (N, H, 2)
     previous = np.concatenate([np.broadcast_to(np.asarray(rod_now[:2], dtype=float), (len(rods), 1, 2)), rods[:, :-1]],
                               axis=1)

@@ -117,15 +117,15 @@ class PushPlanner:
         :class:`~robosuite_push.search.methods.StepContext` with ``targets``, ``velocities``,
         ``rod`` and ``lag``)."""
         h = self.horizon
-        targets = _padded(ctx.targets, h + 1)
-        velocities = _padded(ctx.velocities, h + 1)[1:]
+        targets = padded(ctx.targets, h + 1)
+        velocities = padded(ctx.velocities, h + 1)[1:]
         aims = aim_poses(ctx.box_pose, targets, self.decay)
         if self.steer_gain:
             now = planar(targets[0])
             left = np.array([-np.sin(now[2]), np.cos(now[2])])
             aims[:, 2] += np.arctan(self.steer_gain * float((now[:2] - ctx.box_pose[:2]) @ left))
         box = planar(ctx.box_pose)
-        normal, tangent = face_axes(box[2], ctx.push_axis)
+        _, tangent = face_axes(box[2], ctx.push_axis)
         half_width = ctx.face_half_width - self.margin
         measured = float(np.clip((ctx.rod[:2] - box[:2]) @ tangent, -half_width, half_width))
         centre = measured if self._offset is None else self._offset
@@ -153,41 +153,68 @@ class PushPlanner:
             lateral = np.concatenate([lateral, slant])
             k = int(np.argmin(cost))
         if not np.isfinite(cost[k]):  # every ride tips or lifts the box: ease off instead
-            return self._retreat(ctx, normal)
+            return retreat_choice(ctx, self.retreat)
         self._offset = float(offset[k])
         x = np.array([offset[k], depth[k], lateral[k]])
-        aim_normal, aim_tangent = face_axes(aims[0, 2], ctx.push_axis)
-        face = aims[0, :2] - aim_normal * 0.5 * float(ctx.box_size[abs(ctx.push_axis) - 1])
-        contact = np.array([*(face + aim_tangent * (offset[k] + lateral[k])), ctx.box_pose[2]])
-        travel = paths[k, 0, :2] - ctx.rod[:2]
-        direction = np.array([*(travel / max(float(np.linalg.norm(travel)), 1e-12)), 0.0])
-        push = Push(float("nan"), contact, np.array([normal[0], normal[1], 0.0]), direction, x=x)
-        return Choice(actions[k], push, float(cost[k]), poses[k, 0], x)
-
-    def _retreat(self, ctx, normal: np.ndarray) -> Choice:
-        """When every ride faulted in the search env: the rod backs off the face by
-        :attr:`retreat` and holds there (a step without pushing)."""
-        goal = np.array([*(ctx.rod[:2] - normal * self.retreat), ctx.site_z])
-        action = np.concatenate([goal, DOWN_ROTVEC])
-        push = Push(float("nan"), np.array([*(ctx.rod[:2] + normal * ROD_RADIUS), ctx.box_pose[2]]),
-                    np.array([normal[0], normal[1], 0.0]), np.array([-normal[0], -normal[1], 0.0]))
-        return Choice(action, push, float("inf"), np.full(7, np.nan), np.full(3, np.nan))
+        return ride_choice(ctx, aims[0], paths[k, 0], actions[k], float(cost[k]), poses[k, 0], x)
 
     def cost(self, poses: np.ndarray, box_pose: np.ndarray, targets: np.ndarray, velocities: np.ndarray,
              aims: np.ndarray, control_freq: float) -> np.ndarray:
-        """(N,) the cost of N simulated rides: poses (N, H, 7) against targets (H, 7), their
-        velocities (H, 3) m/s and the aims (H, 3), summed over the steps, metres."""
-        position = np.linalg.norm(poses[..., :2] - targets[None, :, :2], axis=2)
-        yaw = np.abs(wrap(planar(poses)[..., 2] - aims[None, :, 2]))
-        cost = (position + self.w_yaw * yaw).sum(axis=1)
-        if self.w_v:
-            previous = np.concatenate([np.broadcast_to(box_pose[:2], (len(poses), 1, 2)), poses[:, :-1, :2]], axis=1)
-            speed = (poses[..., :2] - previous) * control_freq
-            cost += self.w_v * np.linalg.norm(speed - velocities[None, :, :2], axis=2).sum(axis=1)
-        return cost
+        """(N,) the cost of N simulated rides (:func:`ride_cost` with this planner's weights)."""
+        return ride_cost(poses, box_pose, targets, velocities, aims, control_freq, self.w_yaw, self.w_v)
 
 
-def _padded(rows: np.ndarray, n: int) -> np.ndarray:
+def ride_cost(poses: np.ndarray, box_pose: np.ndarray, targets: np.ndarray, velocities: np.ndarray, aims: np.ndarray,
+              control_freq: float, w_yaw: float, w_v: float = 0.0) -> np.ndarray:
+    """(N,) the cost of N simulated rides, metres: the distance of the box to the target plus
+    ``w_yaw`` (m/rad) times its yaw error to the aim, plus ``w_v`` (s) times its velocity error
+    to the target's, summed over the steps.
+
+    Args:
+        poses: (N, H, 7) the box after each simulated step.
+        box_pose: (7,) the box now (the first step's velocity is from it).
+        targets: (H, 7) the targets of those steps.
+        velocities: (H, 3) their velocities, m/s.
+        aims: (H, 3) ``[x, y, yaw]`` aims of those steps.
+        control_freq: control steps per second.
+    """
+    position = np.linalg.norm(poses[..., :2] - targets[None, :, :2], axis=2)
+    yaw = np.abs(wrap(planar(poses)[..., 2] - aims[None, :, 2]))
+    cost = (position + w_yaw * yaw).sum(axis=1)
+    if w_v:
+        previous = np.concatenate([np.broadcast_to(box_pose[:2], (len(poses), 1, 2)), poses[:, :-1, :2]], axis=1)
+        speed = (poses[..., :2] - previous) * control_freq
+        cost += w_v * np.linalg.norm(speed - velocities[None, :, :2], axis=2).sum(axis=1)
+    return cost
+
+
+def ride_choice(ctx, aim: np.ndarray, goal: np.ndarray, action: np.ndarray, cost: float, predicted: np.ndarray,
+                x: np.ndarray) -> Choice:
+    """The :class:`Choice` of a ride whose first goal is ``goal`` (3,) on the face of ``aim``
+    (3,) ``[x, y, yaw]``, at ``x = [offset, depth, lateral]`` (its first step's): the push it
+    records touches the aim's face there and travels towards the goal."""
+    normal = face_axes(planar(ctx.box_pose)[2], ctx.push_axis)[0]
+    aim_normal, aim_tangent = face_axes(aim[2], ctx.push_axis)
+    face = aim[:2] - aim_normal * 0.5 * float(ctx.box_size[abs(ctx.push_axis) - 1])
+    contact = np.array([*(face + aim_tangent * (x[0] + x[2])), ctx.box_pose[2]])
+    travel = goal[:2] - ctx.rod[:2]
+    direction = np.array([*(travel / max(float(np.linalg.norm(travel)), 1e-12)), 0.0])
+    push = Push(float("nan"), contact, np.array([normal[0], normal[1], 0.0]), direction, x=x)
+    return Choice(action, push, cost, predicted, x)
+
+
+def retreat_choice(ctx, distance: float) -> Choice:
+    """When every ride faulted in the search env: the rod backs off the face by ``distance``
+    (metres) and holds there (a step without pushing)."""
+    normal = face_axes(planar(ctx.box_pose)[2], ctx.push_axis)[0]
+    goal = np.array([*(ctx.rod[:2] - normal * distance), ctx.site_z])
+    action = np.concatenate([goal, DOWN_ROTVEC])
+    push = Push(float("nan"), np.array([*(ctx.rod[:2] + normal * ROD_RADIUS), ctx.box_pose[2]]),
+                np.array([normal[0], normal[1], 0.0]), np.array([-normal[0], -normal[1], 0.0]))
+    return Choice(action, push, float("inf"), np.full(7, np.nan), np.full(3, np.nan))
+
+
+def padded(rows: np.ndarray, n: int) -> np.ndarray:
     """The first ``n`` rows of ``rows``, the last one repeated if there are fewer."""
     rows = np.asarray(rows, dtype=float)
     return rows[np.minimum(np.arange(n), len(rows) - 1)]
