@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+import mujoco
 import numpy as np
 
 from robosuite_push.config import GapConfig, SceneConfig
@@ -434,8 +435,14 @@ class VideoImitationPolicy:
     # ------------------------------------------------------------------ helpers
 
     def _eef(self) -> np.ndarray:
-        """(3,) the end-effector site's world position, metres."""
+        """(3,) the end-effector site's world position now, metres.
+
+        After ``env.step`` MuJoCo's positions are those of the last substep's start (``mj_step``
+        integrates after computing them), a restored snapshot's are of its state: the kinematics
+        are recomputed so that both read the same. It changes nothing that follows: robosuite runs
+        ``mj_forward`` before every substep."""
         env = self._env
+        mujoco.mj_kinematics(env.sim.model._model, env.sim.data._data)
         return np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
 
     def _open_loop_error(self, snapshot) -> Callable[[float], float]:
