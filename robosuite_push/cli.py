@@ -14,7 +14,7 @@ from robosuite_push.errors import InputError, request_interrupt
 EXIT_INPUT = 2
 #: The ``--method`` names: ``auto`` and :data:`robosuite_push.search.methods.METHODS` (kept here,
 #: so that a script's ``--help`` does not import robosuite).
-METHOD_NAMES = ("auto", "plan", "paper", "cem", "cma", "baseline")
+METHOD_NAMES = ("auto", "mpc", "plan", "paper", "cem", "cma", "baseline")
 
 
 class ArgumentParser(argparse.ArgumentParser):

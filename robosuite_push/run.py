@@ -38,8 +38,9 @@ class JobSettings:
     """Everything that decides a job's result besides the demo.
 
     Attributes:
-        method: ``auto`` (the default: ``paper`` for a push that hardly turns, else ``plan``,
-            :func:`~robosuite_push.search.methods.auto_method`), ``plan`` (the ride planner,
+        method: ``auto`` (the default: ``paper`` for a push that hardly turns, else ``mpc``,
+            :func:`~robosuite_push.search.methods.auto_method`), ``mpc`` (ride sequences,
+            :mod:`robosuite_push.search.mpc`), ``plan`` (the one-ride planner,
             :mod:`robosuite_push.search.planner`), ``paper``, ``cem``, ``cma`` or ``baseline``.
         samples: candidate evaluations per step (``None``: the method's own,
             :data:`~robosuite_push.search.methods.DEFAULT_SAMPLES`).

@@ -37,7 +37,7 @@ def main() -> int:
     jobs.add_argument("--method", nargs="+", default=None, choices=METHOD_NAMES, help="search methods (auto)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
-    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (the method's own: plan 22, paper/cem/cma 100)")
+    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (the method's own: mpc 32, plan 22, paper/cem/cma 100)")
     settings.add_argument("--horizon", type=positive_int, default=None, help="control steps per candidate (1)")
     settings.add_argument("--steer-gain", type=float, default=None, help="rad/m (0)")
     settings.add_argument("--w-l", type=float, default=None, help="orientation weight of eq. 3 (100)")

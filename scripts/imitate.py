@@ -61,10 +61,11 @@ def main() -> int:
     parser.add_argument("--from-video", metavar="VIDEO",
                         help="make the demo from this video first (needs --camera; see video_to_demo.py)")
     parser.add_argument("--method", default="auto", choices=METHOD_NAMES,
-                        help="auto (default: paper for a push that turns less than 10 deg, else plan), plan (the "
-                             "ride planner), paper (the report's random search), cem, cma, baseline")
+                        help="auto (default: paper for a push that turns less than 10 deg, else mpc), mpc (ride "
+                             "sequences planned 10 steps ahead), plan (the one-ride planner), paper (the report's "
+                             "random search), cem, cma, baseline")
     parser.add_argument("--samples", type=positive_int, default=None,
-                        help="candidate evaluations per step (the method's own: plan 22, paper/cem/cma 100)")
+                        help="candidates per step (the method's own: mpc 32 sequences, plan 22, paper/cem/cma 100)")
     parser.add_argument("--horizon", type=positive_int, default=1,
                         help="control steps each candidate of paper/cem/cma is scored over (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0,

@@ -8,6 +8,7 @@ import pytest
 from robosuite_push.cli import METHOD_NAMES
 from robosuite_push.control.ik import face_frame
 from robosuite_push.imitation import target_velocities
+from robosuite_push.search.mpc import RideMPC
 from robosuite_push.search.methods import (DEFAULT_SAMPLES, CEMSearch, CMASearch, ConstantPush, PaperSearch,
                                            PushParameterization, PushPlanner, StepContext, make_method)
 
@@ -37,6 +38,9 @@ def test_make_method_defaults():
     assert make_method("paper", 12).samples == 12
     assert isinstance(make_method("plan"), PushPlanner) and make_method("plan").samples == DEFAULT_SAMPLES["plan"]
     assert make_method("plan", 42).samples == 42  # 10 offsets at 4 depths, and 2 slants
+    assert isinstance(make_method("mpc"), RideMPC) and make_method("mpc").samples == DEFAULT_SAMPLES["mpc"] == 32
+    assert (make_method("mpc", 6).per_round, make_method("mpc", 6).elites) == (3, 3)
+    assert (make_method("mpc", 1).iterations, make_method("mpc", 1).elites) == (1, 1)
     assert isinstance(make_method("cem", 20), CEMSearch) and isinstance(make_method("cma"), CMASearch)
     assert isinstance(make_method("baseline", 50), ConstantPush)
     assert make_method("paper").force_cost == 0.0

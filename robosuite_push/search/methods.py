@@ -28,6 +28,7 @@ from scipy.optimize import minimize_scalar
 from robosuite_push.control.ik import Push
 from robosuite_push.control.ride import planar
 from robosuite_push.search.planner import PushPlanner
+from robosuite_push.search.mpc import RideMPC
 
 
 @dataclass(frozen=True)
@@ -337,22 +338,22 @@ class ConstantPush:
         """Nothing to learn."""
 
 
-METHODS = {"plan": PushPlanner, "paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
+METHODS = {"mpc": RideMPC, "plan": PushPlanner, "paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
 
 #: Candidate evaluations per step of each method when none is asked for (``--samples``).
-DEFAULT_SAMPLES = {"plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100, "baseline": 1}
+DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100, "baseline": 1}
 
 #: ``auto`` pushes a demo whose target turns less than this over the whole run (degrees) with the
-#: report's search (``paper``), any other with the ride planner (``plan``).
+#: report's search (``paper``), any other with the ride-sequence planner (``mpc``).
 AUTO_TURN_DEG = 10.0
 
 
 def auto_method(target_poses: np.ndarray) -> str:
     """``"paper"`` for a demo (T, 7) whose target turns less than :data:`AUTO_TURN_DEG`, else
-    ``"plan"``. On a push that hardly turns the report's force search holds the box's sideways
-    position best; a ride holds the yaw, which only a turning push needs."""
+    ``"mpc"``. On a push that hardly turns the report's force search holds the box's sideways
+    position best; rides hold the yaw, which only a turning push needs."""
     yaw = np.unwrap(planar(target_poses)[:, 2])
-    return "paper" if np.degrees(np.ptp(yaw)) < AUTO_TURN_DEG else "plan"
+    return "paper" if np.degrees(np.ptp(yaw)) < AUTO_TURN_DEG else "mpc"
 
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
@@ -370,6 +371,11 @@ def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
     cls = METHODS[name]
     if cls is ConstantPush:
         return cls()
+    if cls is RideMPC:  # samples: sequences per step, over at most its two rounds
+        if not samples:
+            return RideMPC()
+        iterations = min(RideMPC.iterations, samples)
+        return RideMPC(samples=samples, iterations=iterations, elites=min(RideMPC.elites, samples // iterations))
     if cls is PushPlanner:  # samples: candidates per step, as contact offsets at every depth (+ the slants)
         planner = PushPlanner()
         if not samples:

@@ -1,0 +1,137 @@
+"""Receding-horizon sampling over ride sequences: the push planner that looks half a second ahead.
+
+The ride planner (:mod:`robosuite_push.search.planner`) chooses one ride — a contact offset, a
+press depth and a slant held for three steps — by trying a grid of them. A box pushed on one
+face corrects a sideways error only by a manoeuvre: turn a little towards the path, slide back,
+straighten up. Three steps do not show its gain and a held ride cannot make it. Here each
+candidate is a *sequence* of rides, one ``[offset, depth, lateral]`` per step of a ``horizon`` of
+ten, and the search is the cross-entropy method with a warm start (as MuJoCo MPC's samplers and
+MPPI, Williams et al. 2017):
+
+1. the sequence planned last step, shifted by one (its last step repeated), is the mean;
+2. ``samples / iterations`` sequences are drawn about it, with time-correlated Gaussian noise (a
+   random walk scaled to ``sigma`` per step), clipped to the face, the depths and the slants; the
+   mean itself and the best so far among them;
+3. each is simulated ``horizon`` steps in the search env restored to the execution env's state
+   and scored as the ride planner scores (:func:`~robosuite_push.search.planner.ride_cost`);
+4. the mean of the ``elites`` best is the next round's mean, for ``iterations`` rounds;
+5. the best sequence simulated is kept: its first step is executed, the rest warm-starts the
+   next step. If every sequence tips or lifts the box, the rod backs off for a step.
+
+The simulations are the search env's (nominal mass and friction), so what is planned is what
+the arm and the box do, compliance and sideslip included; the execution env then differs by
+the gap.
+
+Units: metres, seconds, radians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from robosuite_push.control.ride import aim_poses, face_axes, planar, ride_goals
+from robosuite_push.search.planner import Choice, Simulate, padded, retreat_choice, ride_choice, ride_cost
+
+
+@dataclass
+class RideMPC:
+    """Cross-entropy search over ride sequences, warm-started (see the module docstring).
+
+    Attributes:
+        horizon: control steps each sequence spans (and is simulated for).
+        samples: sequences simulated per control step, split evenly among the rounds.
+        iterations: rounds per control step.
+        elites: best sequences of a round whose mean is the next round's.
+        sigma: ``[offset, depth, lateral]`` standard deviations of the sampling noise, metres.
+        depth_max: deepest press into the face, metres (depths are in ``[0, depth_max]``).
+        lateral_max: largest slant of the rod along the face against its contact, metres.
+        decay: fraction of the box's error to the targets left a step on, in the aims.
+        w_yaw: metres per radian of yaw error to the aim.
+        w_v: seconds; weight of the box's velocity error to the targets'.
+        margin: distance kept from the face's edges, metres.
+        retreat: how far the rod backs off when every sequence faulted, metres.
+        start_depth: the press of a fresh plan (a new face), metres.
+    """
+
+    horizon: int = 10
+    samples: int = 32
+    iterations: int = 2
+    elites: int = 4
+    sigma: tuple[float, float, float] = (0.004, 0.003, 0.003)
+    depth_max: float = 0.012
+    lateral_max: float = 0.012
+    decay: float = 0.7
+    w_yaw: float = 0.25
+    w_v: float = 0.0
+    margin: float = 0.008
+    retreat: float = 0.005
+    start_depth: float = 0.003
+    name: str = "mpc"
+    searches: ClassVar[bool] = True
+    carried: ClassVar[tuple[str, ...]] = ("_plan",)
+
+    def __post_init__(self) -> None:
+        #: (horizon, 3) the sequence the next step starts from; None before the first push on a face.
+        self._plan: np.ndarray | None = None
+        if min(self.horizon, self.iterations, self.elites) < 1 or self.elites > self.per_round:
+            raise ValueError(f"RideMPC: horizon, iterations ≥ 1 and 1 ≤ elites ≤ samples / iterations, got "
+                             f"{self.horizon}, {self.iterations}, {self.elites}, {self.samples}")
+
+    def new_face(self) -> None:
+        """The rod has re-contacted another face: plan afresh from where it is on it."""
+        self._plan = None
+
+    @property
+    def per_round(self) -> int:
+        """Sequences simulated per round."""
+        return self.samples // self.iterations
+
+    def plan(self, ctx, rng: np.random.Generator, simulate: Simulate) -> Choice:
+        """The action of control step ``ctx.step`` (``ctx`` a
+        :class:`~robosuite_push.search.methods.StepContext` with ``targets``, ``velocities``,
+        ``rod`` and ``lag``); ``simulate`` runs rides in the search env from this step's state."""
+        h = self.horizon
+        targets = padded(ctx.targets, h + 1)
+        velocities = padded(ctx.velocities, h + 1)[1:]
+        aims = aim_poses(ctx.box_pose, targets, self.decay)
+        box = planar(ctx.box_pose)
+        half_width = ctx.face_half_width - self.margin
+        low = np.array([-half_width, 0.0, -self.lateral_max])
+        high = np.array([half_width, self.depth_max, self.lateral_max])
+        if self._plan is None or len(self._plan) != h:
+            measured = float((ctx.rod[:2] - box[:2]) @ face_axes(box[2], ctx.push_axis)[1])
+            self._plan = np.tile([measured, self.start_depth, 0.0], (h, 1))
+        mean = np.clip(self._plan, low, high)
+        # a random walk over the steps, scaled back to sigma: neighbouring steps move together
+        scale = np.asarray(self.sigma, dtype=float) / np.sqrt(np.arange(1, h + 1))[:, None]
+
+        best_cost, best = np.inf, None
+        for _ in range(self.iterations):
+            x = mean[None] + np.cumsum(rng.standard_normal((self.per_round, h, 3)), axis=1) * scale[None]
+            x[0] = mean
+            if best is not None and self.per_round > 1:
+                x[1] = best[0]
+            x = np.clip(x, low, high)
+            # the rod's goal stays on the face too: a slant past its edge would slip round the corner
+            x[..., 2] = np.clip(x[..., 0] + x[..., 2], -half_width, half_width) - x[..., 0]
+            paths = ride_goals(aims, ctx.push_axis, ctx.box_size, x[..., 0] + x[..., 2], x[..., 1], ctx.rod, ctx.lag,
+                               ctx.site_z, ctx.control_freq)
+            poses, actions, ok = simulate([], paths, h)
+            cost = ride_cost(poses, ctx.box_pose, targets[1:], velocities, aims, ctx.control_freq, self.w_yaw, self.w_v)
+            cost[~ok] = np.inf
+            k = int(np.argmin(cost))
+            if cost[k] < best_cost:
+                best_cost, best = float(cost[k]), (x[k].copy(), paths[k, 0], actions[k], poses[k, 0])
+            elites = np.argsort(cost, kind="stable")[:self.elites]
+            elites = elites[np.isfinite(cost[elites])]
+            if len(elites):
+                mean = x[elites].mean(axis=0)
+        if best is None:  # every sequence tips or lifts the box: ease off instead
+            self._plan = None
+            return retreat_choice(ctx, self.retreat)
+        sequence, goal, action, predicted = best
+        self._plan = np.concatenate([sequence[1:], sequence[-1:]])
+        return ride_choice(ctx, aims[0], goal, action, best_cost, predicted, sequence[0])

@@ -1,0 +1,119 @@
+"""The ride-sequence planner (receding-horizon cross-entropy), in real PushBox envs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robosuite_push.control.ik import face_frame
+from robosuite_push.demo.io import read_demo
+from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
+from robosuite_push.env.factory import CONTROL_FREQ, make_env
+from robosuite_push.imitation import imitate
+from robosuite_push.policy import ImitationConfig, target_velocities
+from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
+from robosuite_push.search.methods import StepContext, auto_method
+from robosuite_push.search.mpc import RideMPC
+from robosuite_push.search.planner import PushPlanner
+from tests.conftest import ROOT, approach
+
+ARC = ROOT / "demos" / "human" / "rest_arc30_r05.hdf5"
+
+
+@pytest.fixture(scope="module")
+def pushing():
+    """A search evaluator and an execution env with the rod behind the box, and the demo."""
+    demo = read_demo(ARC)
+    env = make_env(demo.env_info)
+    geometry, _, _ = approach(env, env.scene, 1)
+    evaluator = SerialEvaluator(StateCloningWrapper(make_env(demo.env_info)), geometry, 100.0)
+    return demo, env, evaluator, geometry
+
+
+def context(demo, env, evaluator, geometry, i):
+    box = env.box_pose
+    centre, normal, tangent = face_frame(box, 1, evaluator.env.scene.box_size)
+    return StepContext(i, box, demo.target_poses[i], demo.target_poses[i + 1], 0.0, centre, normal, tangent, 0.08,
+                       push_axis=1, box_size=tuple(evaluator.env.scene.box_size), targets=demo.target_poses[i:],
+                       velocities=target_velocities(demo.target_poses, 1.0 / CONTROL_FREQ)[i:],
+                       rod=np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]]),
+                       lag=np.full(3, 2.0 / np.sqrt(150.0)), site_z=geometry.site_z, control_freq=CONTROL_FREQ)
+
+
+def test_a_step_keeps_its_plan_inside_the_bounds_and_warm_starts_the_next(pushing):
+    demo, env, evaluator, geometry = pushing
+    mpc = RideMPC(horizon=6, samples=8)
+    snapshot = take_snapshot(env)
+    calls = []
+
+    def simulate(pushes, paths, horizon):
+        calls.append(paths)
+        return evaluator.simulate(snapshot, pushes, paths, horizon)
+
+    ctx = context(demo, env, evaluator, geometry, 40)
+    choice = mpc.plan(ctx, np.random.default_rng(0), simulate)
+    assert [c.shape for c in calls] == [(4, 6, 3), (4, 6, 3)]  # two rounds of samples / iterations
+    plan = mpc._plan
+    assert plan.shape == (6, 3) and np.array_equal(plan[-1], plan[-2])  # shifted, its last step repeated
+    assert np.all(np.abs(plan[:, 0]) <= ctx.face_half_width - mpc.margin)
+    assert np.all((plan[:, 1] >= 0) & (plan[:, 1] <= mpc.depth_max)) and np.all(np.abs(plan[:, 2]) <= mpc.lateral_max)
+    assert np.isfinite(choice.cost)
+    # what is executed is the first goal of a sequence that was simulated
+    assert any(np.array_equal(choice.action[:3], path[0]) for paths in calls for path in paths)
+    # the same state and seed: the same choice; a parallel evaluator: the same simulations
+    again = RideMPC(horizon=6, samples=8)
+    assert np.array_equal(again.plan(ctx, np.random.default_rng(0), simulate).action, choice.action)
+    parallel = make_evaluator(lambda: StateCloningWrapper(make_env(demo.env_info)), 2, geometry, 100.0)
+    try:
+        third = RideMPC(horizon=6, samples=8)
+        got = third.plan(ctx, np.random.default_rng(0), lambda p, q, h: parallel.simulate(snapshot, p, q, h))
+        assert np.array_equal(got.action, choice.action) and np.array_equal(third._plan, plan)
+    finally:
+        parallel.close()
+    mpc.new_face()
+    assert mpc._plan is None
+
+
+def test_mpc_follows_a_turn_and_counts_its_simulations():
+    """The first 3 s of a person's arc (a rest, then the turn begins)."""
+    demo = read_demo(ARC)
+    mpc = RideMPC(horizon=6, samples=8)
+    result = imitate(demo.env_info, demo.target_poses[:60], mpc, ImitationConfig(seed=1), progress=False)
+    pushed = ~result.held
+    assert pushed.sum() > 20
+    m = result.metrics
+    assert m["mean_position_error_cm"] < 1.0 and m["mean_yaw_error_deg"] < 1.0, m
+    assert m["candidate_evaluations"] == pushed.sum() * mpc.samples * mpc.horizon
+    assert np.all(np.isnan(result.forces[pushed]))  # rides command positions, not forces
+
+
+def test_a_turning_demo_gets_the_sequence_planner():
+    assert auto_method(read_demo(ARC).target_poses) == "mpc"
+    assert auto_method(read_demo(ROOT / "demos" / "default.hdf5").target_poses) == "paper"
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError):
+        RideMPC(samples=4, iterations=2, elites=3)
+    with pytest.raises(ValueError):
+        RideMPC(horizon=0)
+
+
+@pytest.mark.parametrize("make", [lambda: RideMPC(horizon=4, samples=6, elites=2), PushPlanner], ids=["mpc", "plan"])
+def test_an_interrupted_run_resumes_with_its_plan(tmp_path, make):
+    """The warm start (and the ride planner's offset) is part of the checkpoint, and the rod's
+    position is read alike live and restored: interrupted and resumed equals uninterrupted."""
+    demo = read_demo(ARC)
+    targets, config = demo.target_poses[:55], ImitationConfig(seed=2)  # pushes from step 32 on
+    full = imitate(demo.env_info, targets, make(), config, progress=False)
+    checkpoint = tmp_path / "checkpoint.h5"
+
+    def stop(i):
+        if i == 40:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        imitate(demo.env_info, targets, make(), config, progress=False, on_step=stop, checkpoint=checkpoint)
+    assert checkpoint.exists()
+    resumed = imitate(demo.env_info, targets, make(), config, progress=False, checkpoint=checkpoint, resume=True)
+    assert np.array_equal(resumed.states, full.states) and np.array_equal(resumed.actions, full.actions)
