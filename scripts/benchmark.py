@@ -210,7 +210,7 @@ def detector_throughput(repeats: int) -> dict:
 
 #: The runs :func:`imitate_wall_time` times: ``scripts/imitate.py`` and these options.
 IMITATE_RUNS = {"default": [], "identify": ["--identify"],
-                "curve": ["--demo", "demos/human/like_real_curve.hdf5"]}  # auto → the ride planner
+                "curve": ["--demo", "demos/human/like_real_curve.hdf5"]}  # auto → the ride-sequence planner
 CURVE_DEMO = ROOT / "demos" / "human" / "like_real_curve.hdf5"
 
 
