@@ -342,5 +342,5 @@ def config_dict(method: Method, config: ImitationConfig) -> dict[str, Any]:
     return {"method": asdict(method), "imitation": asdict(config)}
 
 
-__all__ = ["ImitationConfig", "ImitationResult", "SimulationFault", "contact_friction", "imitate", "dominant_push_axis", "steer_targets",
-           "target_velocities"]
+__all__ = ["ImitationConfig", "ImitationResult", "SimulationFault", "contact_friction", "imitate", "dominant_push_axis",
+           "steer_targets", "target_velocities"]

@@ -52,8 +52,8 @@ def main() -> int:
                                           mu, dt, ahead=args.ahead))
         bad = np.flatnonzero((found == OUTSIDE_CONE) | (found == OFF_FACE))
         where = f"{demo.target_times[bad[0]]:.2f} – {demo.target_times[bad[-1]]:.2f}" if len(bad) else "–"
-        rows.append(f"| {Path(path).stem} | {mu:.2f} | {int((found != STILL).sum())} | {int((found == FEASIBLE).sum())} "
-                    f"| {int((found == OUTSIDE_CONE).sum())} | {int((found == OFF_FACE).sum())} | {where} |")
+        counts = [int((found != STILL).sum())] + [int((found == kind).sum()) for kind in (FEASIBLE, OUTSIDE_CONE, OFF_FACE)]
+        rows.append(f"| {Path(path).stem} | {mu:.2f} | " + " | ".join(map(str, counts)) + f" | {where} |")
     print("| demo | μ | moving steps | feasible | outside the cone | off the face | infeasible from – to (s) |")
     print("|---|---:|---:|---:|---:|---:|---|")
     print("\n".join(rows))

@@ -338,10 +338,12 @@ class ConstantPush:
         """Nothing to learn."""
 
 
-METHODS = {"mpc": RideMPC, "plan": PushPlanner, "paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch, "baseline": ConstantPush}
+METHODS = {"mpc": RideMPC, "plan": PushPlanner, "paper": PaperSearch, "cem": CEMSearch, "cma": CMASearch,
+           "baseline": ConstantPush}
 
 #: Candidate evaluations per step of each method when none is asked for (``--samples``).
-DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100, "baseline": 1}
+DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100,
+                   "baseline": 1}
 
 #: ``auto`` pushes a demo whose target turns less than this over the whole run (degrees) with the
 #: report's search (``paper``), any other with the ride-sequence planner (``mpc``).

@@ -101,7 +101,7 @@ class RideMPC:
         half_width = ctx.face_half_width - self.margin
         low = np.array([-half_width, 0.0, -self.lateral_max])
         high = np.array([half_width, self.depth_max, self.lateral_max])
-        if self._plan is None or len(self._plan) != h:
+        if self._plan is None:
             measured = float((ctx.rod[:2] - box[:2]) @ face_axes(box[2], ctx.push_axis)[1])
             self._plan = np.tile([measured, self.start_depth, 0.0], (h, 1))
         mean = np.clip(self._plan, low, high)
