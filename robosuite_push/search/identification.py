@@ -39,7 +39,6 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-import cma
 import numpy as np
 
 from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tree
@@ -124,6 +123,8 @@ class RecordedES:
 
     def __init__(self, x0: np.ndarray, sigma: float, popsize: int, seed: int, bound: float) -> None:
         self.x0, self.sigma0, self.popsize0, self.seed, self.bound = np.array(x0, dtype=float), sigma, popsize, seed, bound
+        import cma  # here: it imports scipy.stats (1.5 s), needed only with --identify
+
         self.told: list[np.ndarray] = []
         self.es = cma.CMAEvolutionStrategy(self.x0, sigma, {
             "popsize": popsize, "bounds": [-bound, bound], "verbose": -9,

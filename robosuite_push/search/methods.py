@@ -21,9 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, ClassVar, Protocol
 
-import cma
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from robosuite_push.control.ik import Push
 from robosuite_push.control.ride import planar
@@ -265,6 +263,8 @@ class CMASearch:
     def begin(self, ctx: StepContext, rng: np.random.Generator) -> None:
         self._ctx = ctx
         self._left = self.samples
+        import cma  # here: it imports scipy.stats, 1.5 s, which no other method needs
+
         self._es = cma.CMAEvolutionStrategy(
             self._x_prev, self.sigma0,
             # its own random state, seeded from rng (cma's "seed" would seed numpy's global one)
@@ -319,6 +319,8 @@ class ConstantPush:
     def calibrate(self, open_loop_error: Callable[[float], float], iterations: int = 12) -> float:
         """Set ``f`` by bounded scalar minimisation of ``open_loop_error(f)`` (metres)."""
         if self.f is None:
+            from scipy.optimize import minimize_scalar
+
             result = minimize_scalar(open_loop_error, bounds=self.f_range, method="bounded",
                                      options={"maxiter": iterations, "xatol": 0.05})
             self.f = float(result.x)
