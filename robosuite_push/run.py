@@ -17,6 +17,9 @@ from typing import Any
 from robosuite_push.config import GapConfig
 from robosuite_push.control.faces import FaceSwitching
 from robosuite_push.demo.io import Demo, read_demo, write_demo
+from robosuite_push.env.execution import make_execution_env
+from robosuite_push.env.factory import unwrap
+from robosuite_push.env.model_xml import execution_model_xml
 from robosuite_push.errors import InputError
 from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
 from robosuite_push.outputs.files import write_json
@@ -115,10 +118,14 @@ def with_pusher_friction(demo: Demo, mu: float | None) -> Demo:
     return dataclasses.replace(demo, env_info={**demo.env_info, "pusher_friction": float(mu)})
 
 
-def check_demo_reachable(demo, source: str) -> None:
+def check_demo_reachable(demo, source: str, env=None) -> None:
     """Raise :class:`InputError` if the demo's target or its box's start (the first target, unless
     the start was moved) leaves the table or the Panda's reach, or its box starts where the robot's
-    start pose would touch it."""
+    start pose would touch it.
+
+    ``env``: a fresh (reset, not stepped) unwrapped env of the demo's world to read the robot's
+    and the box's start from, e.g. the run's execution env (its dynamics may be drawn: only
+    poses are read); ``None`` builds one (≈ 0.5 s)."""
     import numpy as np
 
     from robosuite_push.config import SceneConfig
@@ -127,7 +134,7 @@ def check_demo_reachable(demo, source: str) -> None:
     from robosuite_push.env.factory import make_env
 
     scene = SceneConfig.from_dict(demo.env_info["scene"], source=source)
-    env = make_env(demo.env_info)
+    env = make_env(demo.env_info) if env is None else env
     robot = RobotStart.of_env(env)
     axis, base = dominant_push_axis(demo.target_poses), np.array(robot.base_xy)
     check_reachable(demo.target_poses, scene, axis, base, source)
@@ -154,15 +161,18 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
-    check_demo_reachable(demo, str(demo_path))
     config = settings.imitation_config()
     method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
                          demo.target_poses)
+    # The run's execution env, built here so that the reach check reads its start poses instead
+    # of building a world of its own.
+    execution = make_execution_env(demo.env_info, config.gap, config.seed)
+    check_demo_reachable(demo, str(demo_path), unwrap(execution[0]))
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / CHECKPOINT
     read_s = time.perf_counter() - started
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,
-                     resume=resume)
+                     resume=resume, execution=execution)
     runs = {method.name: result}
     phases = PhaseTimer(result.metrics["phase_times_s"])
     phases.add("setup", read_s)  # reading and checking the demo
@@ -180,7 +190,9 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if "baseline" in runs and method.name != "baseline":
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
-    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)})
+    model_file = execution_model_xml(demo.env_info, result.execution_dynamics, env=unwrap(execution[0]))
+    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)},
+                           model_file)
     write_demo(out / "result.hdf5", executed)
     plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
                     {name: r.achieved for name, r in runs.items()},

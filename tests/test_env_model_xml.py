@@ -79,6 +79,16 @@ def test_model_file_compiles_to_the_execution_env(demo, seed, gap):
                                                  exe.sim.model._model, ignore=RECORD)
 
 
+def test_model_file_read_from_the_execution_env_itself(demo):
+    """The run's own execution env, dynamics drawn and stepped, gives the very MJCF a fresh
+    nominal env gives (what run_job writes, without building a world for it)."""
+    execution, dynamics = make_execution_env(demo.env_info, GapConfig.named("strong"), 2)
+    exe = unwrap(execution)
+    for _ in range(3):
+        execution.step(np.concatenate([exe.sim.data.site_xpos[exe.robots[0].eef_site_id["right"]], [np.pi, 0, 0]]))
+    assert execution_model_xml(demo.env_info, dynamics, env=exe) == execution_model_xml(demo.env_info, dynamics)
+
+
 def test_nominal_model_xml_recompiles_bit_for_bit(demo):
     """The MJCF robosuite compiled (full precision, its compiler flags), compiled again."""
     nominal = unwrap(make_execution_env(demo.env_info, None, 0)[0])

@@ -57,7 +57,7 @@ def model_xml(env) -> str:
     return env.model.get_xml()
 
 
-def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | None) -> str:
+def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | None, env=None) -> str:
     """The MJCF of the world a run was executed in.
 
     Args:
@@ -65,6 +65,10 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
         dynamics: the run's ``execution_dynamics`` (:func:`~robosuite_push.env.execution.
             make_execution_env`): ``nominal`` and ``drawn`` box mass (kg) and box and table
             friction (sliding, torsional, rolling); ``None``: the nominal world.
+        env: an unwrapped PushBox built from ``env_info`` to read the MJCF and the box's
+            inertial frame from, in any state, its dynamics drawn or not (e.g. the run's
+            execution env; only masses and frictions are drawn, and they are written from
+            ``dynamics``); ``None``: one is built here (≈ 0.3 s) and closed.
 
     Returns:
         MJCF text whose compile, through PushBox's ``reset_from_xml_string``, equals the
@@ -72,7 +76,8 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
     """
     from robosuite_push.env.factory import make_env
 
-    env = make_env(env_info)
+    own = env is None
+    env = make_env(env_info) if own else env
     try:
         xml = model_xml(env)
         if dynamics is None:
@@ -97,7 +102,8 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
                       data=_text(nominal["box_mass"]))
         return ET.tostring(root, encoding="unicode")
     finally:
-        env.close()
+        if own:
+            env.close()
 
 
 def apply_constants_mass(model: mujoco.MjModel, data: mujoco.MjData) -> bool:
