@@ -142,6 +142,7 @@ def load_checkpoint(path: Path) -> _Progress:
             raise ValueError("fields")  # (checkpoints from before phases were timed have none)
         progress = _Progress(**tree)
         progress.snapshot = snapshot_from_tree(progress.snapshot)
+        progress.states, progress.actions = list(progress.states), list(progress.actions)  # rows
         if not isinstance(progress.fingerprint, str) or not isinstance(progress.step, int):
             raise ValueError("fields")
         PhaseTimer(progress.phases)  # raises on a phase it does not know
@@ -171,6 +172,7 @@ def imitate(
     on_step: Callable[[int], None] | None = None,
     checkpoint: str | Path | None = None,
     resume: bool = False,
+    execution: tuple[Any, dict[str, Any]] | None = None,
 ) -> ImitationResult:
     """Imitate ``target_poses`` (T, 7) with ``method``; see the module docstring.
 
@@ -184,6 +186,8 @@ def imitate(
         checkpoint: file to write the run's progress to after every executed push (atomically).
         resume: continue from ``checkpoint`` if it exists (made with the same demo, method and
             configuration): the result is the one an uninterrupted run gives, state for state.
+        execution: the execution env and its dynamics as ``make_execution_env(env_info,
+            config.gap, config.seed)`` returns them, fresh (not stepped); ``None``: built here.
     """
     start = time.perf_counter()
     target_poses = np.asarray(target_poses, dtype=float)
@@ -192,7 +196,7 @@ def imitate(
     fingerprint = _fingerprint(env_info, target_poses, method, config)
     checkpoint = Path(checkpoint) if checkpoint is not None else None
 
-    execution, dynamics = make_execution_env(env_info, config.gap, config.seed)
+    execution, dynamics = execution or make_execution_env(env_info, config.gap, config.seed)
     exe = unwrap(execution)
     policy = VideoImitationPolicy(target_poses, method, config, env_info=env_info)
     if resume and checkpoint is not None and checkpoint.exists():
@@ -315,7 +319,10 @@ def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: n
 
 def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
     tree = {f.name: getattr(run, f.name) for f in dataclasses.fields(_Progress)}
-    tree.update(snapshot=snapshot_tree(run.snapshot), elapsed=run.elapsed + elapsed_here)
+    # states and actions as two (K, n) arrays, not K small ones: the file is rewritten after
+    # every push, and encoding a growing list row by row made that quadratic in the run's length
+    tree.update(snapshot=snapshot_tree(run.snapshot), elapsed=run.elapsed + elapsed_here,
+                states=np.array(run.states), actions=np.array(run.actions))
     write_checkpoint(path, tree)
 
 
