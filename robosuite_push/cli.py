@@ -15,6 +15,9 @@ EXIT_INPUT = 2
 #: The ``--method`` names: ``auto`` and :data:`robosuite_push.search.methods.METHODS` (kept here,
 #: so that a script's ``--help`` does not import robosuite).
 METHOD_NAMES = ("auto", "mpc", "plan", "paper", "cem", "cma", "baseline")
+#: Each method's own candidates per step, for ``--samples``' help (kept here for the same
+#: reason; a test holds it to :data:`robosuite_push.search.methods.DEFAULT_SAMPLES`).
+SAMPLES_HELP = "the method's own: mpc 32 sequences, plan 22, paper 32, cem/cma 100"
 
 
 class ArgumentParser(argparse.ArgumentParser):

@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import METHOD_NAMES, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 
@@ -37,7 +37,7 @@ def main() -> int:
     jobs.add_argument("--method", nargs="+", default=None, choices=METHOD_NAMES, help="search methods (auto)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
-    settings.add_argument("--samples", type=positive_int, default=None, help="candidate evaluations per step (the method's own: mpc 32, plan 22, paper/cem/cma 100)")
+    settings.add_argument("--samples", type=positive_int, default=None, help=f"candidate evaluations per step ({SAMPLES_HELP})")
     settings.add_argument("--horizon", type=positive_int, default=None, help="control steps per candidate (1)")
     settings.add_argument("--steer-gain", type=float, default=None, help="rad/m (0)")
     settings.add_argument("--w-l", type=float, default=None, help="orientation weight of eq. 3 (100)")

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    METHOD_NAMES, ArgumentParser, default_workers, positive_int, run, was_interrupted,
+    METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, positive_int, run, was_interrupted,
 )
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
 
@@ -65,7 +65,7 @@ def main() -> int:
                              "sequences planned 10 steps ahead), plan (the one-ride planner), paper (the report's "
                              "random search), cem, cma, baseline")
     parser.add_argument("--samples", type=positive_int, default=None,
-                        help="candidates per step (the method's own: mpc 32 sequences, plan 22, paper/cem/cma 100)")
+                        help=f"candidates per step ({SAMPLES_HELP})")
     parser.add_argument("--horizon", type=positive_int, default=1,
                         help="control steps each candidate of paper/cem/cma is scored over (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0,

@@ -26,7 +26,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import METHOD_NAMES, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
 
 
 #: What a faulted job leaves in its folder.
@@ -39,7 +39,7 @@ def main() -> int:
     parser.add_argument("--methods", nargs="+", default=["auto", "baseline"],
                         help="methods (auto baseline: imitate.py's default and the constant push)")
     parser.add_argument("--samples", nargs="+", type=positive_int, default=None,
-                        help="evaluations per step (default: each method's own, mpc 32, plan 22, paper/cem/cma 100)")
+                        help=f"evaluations per step (default: {SAMPLES_HELP})")
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4], help="gap seeds (0-4)")
     parser.add_argument("--horizon", type=positive_int, default=1, help="horizon of cem/cma (1)")
     parser.add_argument("--steer-gain", type=float, default=0.0, help="steering gain of cem/cma, rad/m (0)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robosuite_push.cli import METHOD_NAMES
+from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP
 from robosuite_push.control.ik import face_frame
 from robosuite_push.imitation import target_velocities
 from robosuite_push.search.mpc import RideMPC
@@ -34,7 +34,7 @@ def test_force_cost_is_a_penalty_per_newton(name, ctx):
 
 def test_make_method_defaults():
     assert PaperSearch().samples == 30  # the report's N
-    assert make_method("paper").samples == 100 == DEFAULT_SAMPLES["paper"]  # imitate.py's
+    assert make_method("paper").samples == 32 == DEFAULT_SAMPLES["paper"]  # imitate.py's
     assert make_method("paper", 12).samples == 12
     assert isinstance(make_method("plan"), PushPlanner) and make_method("plan").samples == DEFAULT_SAMPLES["plan"]
     assert make_method("plan", 42).samples == 42  # 10 offsets at 4 depths, and 2 slants
@@ -100,3 +100,16 @@ def test_the_method_names_of_the_scripts_are_the_methods():
     from robosuite_push.search.methods import METHODS
 
     assert set(METHOD_NAMES) == {"auto", *METHODS} and len(METHOD_NAMES) == len(METHODS) + 1
+
+
+def test_the_samples_help_of_the_scripts_gives_each_methods_own():
+    """``--samples``' help (kept in cli, so ``--help`` imports no robosuite) names every searching
+    method's :data:`DEFAULT_SAMPLES`."""
+    import re
+
+    from robosuite_push.search.methods import DEFAULT_SAMPLES
+
+    said = {}
+    for names, n in re.findall(r"([a-z/]+) (\d+)", SAMPLES_HELP):
+        said.update({name: int(n) for name in names.split("/")})
+    assert said == {k: v for k, v in DEFAULT_SAMPLES.items() if k != "baseline"}

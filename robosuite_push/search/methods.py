@@ -344,7 +344,7 @@ METHODS = {"mpc": RideMPC, "plan": PushPlanner, "paper": PaperSearch, "cem": CEM
            "baseline": ConstantPush}
 
 #: Candidate evaluations per step of each method when none is asked for (``--samples``).
-DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 100, "cem": 100, "cma": 100,
+DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 32, "cem": 100, "cma": 100,
                    "baseline": 1}
 
 #: ``auto`` pushes a demo whose target turns less than this over the whole run (degrees) with the
