@@ -30,6 +30,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, run  # noqa: E402
+from robosuite_push.search.methods import DEFAULT_SAMPLES  # noqa: E402
+
+PAPER_SAMPLES = DEFAULT_SAMPLES["paper"]
 
 REAL = ROOT.parent / "shared" / "data" / "real_straight"
 
@@ -408,7 +411,7 @@ def batch_section(f: dict) -> str:
         return ("Not measured in this run (`--batch JOBS` adds it; it needs `pip install -e \".[ray]\"`). "
                 "How batches run: [docs/batch.md](docs/batch.md).")
     return f"""`scripts/batch_imitate.py --seed 0 … {f['batch_jobs'] - 1} --ray-workers N`: {f['batch_jobs']} jobs, each the
-default demo at the default settings of a job (`paper`, 100 candidates per step, one search env).
+default demo at the default settings of a job (`paper`, {PAPER_SAMPLES} candidates per step, one search env).
 "Batch" counts from handing out the first job to the last result (the workers' start-up
 included); "command" adds Ray's own start and stop. How batches run: [docs/batch.md](docs/batch.md).
 
@@ -463,7 +466,7 @@ Timed by `detector_throughput` in `scripts/benchmark.py` on the decoded frames o
 
 ## End to end
 
-`{imitate_command([])}` (the default demo, default settings: `auto`, which picks `paper` with 100 candidates per step on this straight push)
+`{imitate_command([])}` (the default demo, default settings: `auto`, which picks `paper` with {PAPER_SAMPLES} candidates per step on this straight push)
 and `{imitate_command(['--identify'])}`, each timed as a whole command, the two interleaved
 {imitate.get('repeats', '?')} times: medians (the ratio is the median of the pairs' ratios). {on}
 
