@@ -28,7 +28,10 @@ class FaceSwitching:
 
     Attributes:
         lookahead: control steps ahead the path is looked at: the wanted motion is from the
-            box to the target that many steps on.
+            box to the target that many steps on. Short, so that a box drifting off the path
+            tips the wanted motion out of the cone early: the angle grows as the lateral drift
+            over the path's length ahead (5 steps, not 10: the human demos' mean error 0.50
+            against 0.77 cm on seed 0, none worse).
         min_distance: metres. Shorter wanted motions never cause a switch (the box is on
             its target, or the path is at rest).
         keep_angle: radians. The current face is kept while the wanted motion is within this
@@ -36,7 +39,7 @@ class FaceSwitching:
             switch never leads straight back: the hysteresis is ``keep_angle − 45°``.
     """
 
-    lookahead: int = 10
+    lookahead: int = 5
     min_distance: float = 0.01
     keep_angle: float = np.deg2rad(55.0)
 
