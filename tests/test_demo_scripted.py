@@ -100,9 +100,15 @@ def test_each_shipped_demo_says_what_it_is(push):
 
 
 def test_the_script_renders_the_shipped_demo(tmp_path):
-    """The shortest of the set, rendered again: the same targets (rendering, encoding and the
-    video stage are deterministic here)."""
+    """The shortest of the set, rendered again: the same targets, to the rendering's noise.
+
+    On one machine rendering, encoding and the video stage are deterministic (equal to 1e-6),
+    but MuJoCo's software renderer does not draw the same pixels on every CPU: the file shipped
+    from an Intel host, remade on an AMD EPYC one, is 0.06 mm and 0.08° off at worst. The bounds
+    are a few times that and far inside the extraction's own 1 mm (the test above)."""
     push = min(HUMAN_PUSHES, key=lambda p: p.duration_s)
     made = make_scripted_demo(tmp_path / f"{push.name}.hdf5", push).demo
     shipped = read_demo(HUMAN / f"{push.name}.hdf5")
-    assert np.allclose(made.target_poses, shipped.target_poses, atol=1e-6)
+    assert made.target_poses.shape == shipped.target_poses.shape
+    np.testing.assert_allclose(made.target_poses[:, :3], shipped.target_poses[:, :3], rtol=0, atol=2e-4)  # m
+    np.testing.assert_allclose(made.target_poses[:, 3:], shipped.target_poses[:, 3:], rtol=0, atol=2e-3)  # ≈ 0.2°
