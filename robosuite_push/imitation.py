@@ -197,6 +197,10 @@ def imitate(
     checkpoint = Path(checkpoint) if checkpoint is not None else None
 
     execution, dynamics = execution or make_execution_env(env_info, config.gap, config.seed)
+    gap = None if config.gap is None else {"mass_ratio": config.gap.mass_ratio, "friction_ratio": config.gap.friction_ratio}
+    if (dynamics["seed"], dynamics["gap"]) != (config.seed, gap):  # a prebuilt env of another draw
+        raise ValueError(f"imitate: the execution env was drawn with seed {dynamics['seed']} and gap "
+                         f"{dynamics['gap']}, the config asks for seed {config.seed} and gap {gap}")
     exe = unwrap(execution)
     policy = VideoImitationPolicy(target_poses, method, config, env_info=env_info)
     if resume and checkpoint is not None and checkpoint.exists():

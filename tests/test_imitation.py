@@ -160,3 +160,20 @@ def test_a_low_friction_pusher_follows_the_s_curve_closer(tmp_path):
         errors[mu] = metrics["mean_position_error_cm"], metrics["mean_yaw_error_deg"]
     assert errors[0.15][0] < 0.5 and errors[0.15][1] < 1.2
     assert errors[0.15][0] < 0.7 * errors[None][0]
+
+
+def test_a_prebuilt_execution_env_gives_the_same_run_and_must_match_the_config(short_demo):
+    """run_job hands imitate the execution env it already built: the run is the one imitate builds
+    for itself, and an env drawn with another seed or gap is refused, not silently used."""
+    from robosuite_push.env.execution import make_execution_env
+
+    info, targets = short_demo
+    config = ImitationConfig(seed=2)
+    own = imitate(info, targets[:8], PaperSearch(samples=4), config, progress=False)
+    given = imitate(info, targets[:8], PaperSearch(samples=4), config, progress=False,
+                    execution=make_execution_env(info, config.gap, config.seed))
+    np.testing.assert_array_equal(own.states, given.states)
+    for seed, gap in ((3, config.gap), (2, None)):
+        with pytest.raises(ValueError, match="drawn with seed"):
+            imitate(info, targets[:8], PaperSearch(samples=4), config, progress=False,
+                    execution=make_execution_env(info, gap, seed))

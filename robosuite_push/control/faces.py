@@ -30,8 +30,8 @@ class FaceSwitching:
         lookahead: control steps ahead the path is looked at: the wanted motion is from the
             box to the target that many steps on. Short, so that a box drifting off the path
             tips the wanted motion out of the cone early: the angle grows as the lateral drift
-            over the path's length ahead (5 steps, not 10: the human demos' mean error 0.50
-            against 0.77 cm on seed 0, none worse).
+            over the path's length ahead (5 steps, not 10: the human demos' mean error 0.52
+            against 0.73 cm over seeds 0–2, none worse; README).
         min_distance: metres. Shorter wanted motions never cause a switch (the box is on
             its target, or the path is at rest).
         keep_angle: radians. The current face is kept while the wanted motion is within this
