@@ -31,7 +31,8 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
 import numpy as np
 from tqdm import tqdm
@@ -44,7 +45,7 @@ from robosuite_push.env.factory import CONTROL_FREQ, unwrap
 from robosuite_push.env.pusher import ROD_FRICTION
 from robosuite_push.errors import InputError, SimulationFault, check_interrupt
 from robosuite_push.metrics import pre_push_motion, summary
-from robosuite_push.outputs.checkpoint import read_checkpoint, write_checkpoint
+from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S, read_checkpoint, write_checkpoint
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.policy import (ImitationConfig, VideoImitationPolicy, dominant_push_axis, steer_targets,
                                    target_velocities)
@@ -173,6 +174,7 @@ def imitate(
     checkpoint: str | Path | None = None,
     resume: bool = False,
     execution: tuple[Any, dict[str, Any]] | None = None,
+    checkpoint_every_s: float = CHECKPOINT_EVERY_S,
 ) -> ImitationResult:
     """Imitate ``target_poses`` (T, 7) with ``method``; see the module docstring.
 
@@ -183,11 +185,14 @@ def imitate(
         config: seed, gap, objective weight, horizon, identification.
         progress: show a tqdm progress bar.
         on_step: called with the step index after each executed push.
-        checkpoint: file to write the run's progress to after every executed push (atomically).
+        checkpoint: file to write the run's progress to (atomically): after the first push, then
+            at most every ``checkpoint_every_s`` seconds, and at once if the run is interrupted or
+            faults (the progress up to its last executed push).
         resume: continue from ``checkpoint`` if it exists (made with the same demo, method and
             configuration): the result is the one an uninterrupted run gives, state for state.
         execution: the execution env and its dynamics as ``make_execution_env(env_info,
             config.gap, config.seed)`` returns them, fresh (not stepped); ``None``: built here.
+        checkpoint_every_s: wall time between checkpoint writes, seconds (0: after every push).
     """
     start = time.perf_counter()
     target_poses = np.asarray(target_poses, dtype=float)
@@ -222,8 +227,15 @@ def imitate(
 
     # The decisions are the policy's; this loop records what it does, checks the execution env
     # and writes the checkpoint.
+    saved: _Saved | None = None  # the progress after the last push, if not yet written
+    written = -np.inf  # when the checkpoint was last written (perf_counter)
+
+    def flush() -> None:
+        if saved is not None:
+            _write_checkpoint(checkpoint, run, saved)
+
     with tqdm(desc=f"imitate ({method.name})", disable=not progress, unit="step", initial=run.step,
-              total=steps) as bar:
+              total=steps) as bar, _flushed_on_error(flush):
         while not policy.done:
             action = policy.act()
             info = policy.last
@@ -256,9 +268,12 @@ def imitate(
             a["directions"][i] = push.normal if push.direction is None else push.direction
             if checkpoint is not None:
                 with phases("checkpoints"):
-                    run.step, run.snapshot, run.policy = i + 1, execution.snapshot(), policy.state()
-                    run.phases = phases.merged(policy.phases)
-                    _write_checkpoint(checkpoint, run, time.perf_counter() - start)
+                    # taken after every push (≈ 0.3 ms), written only now and then (5–70 ms)
+                    saved = _Saved(i + 1, execution.snapshot(), policy.state(), phases.merged(policy.phases),
+                                   len(run.actions), time.perf_counter() - start)
+                    if time.perf_counter() - written >= checkpoint_every_s:
+                        _write_checkpoint(checkpoint, run, saved)
+                        saved, written = None, time.perf_counter()
             if on_step is not None:
                 on_step(i)
             bar.update()
@@ -321,12 +336,39 @@ def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: n
                                               scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))
 
 
-def _write_checkpoint(path: Path, run: _Progress, elapsed_here: float) -> None:
+@dataclass(frozen=True)
+class _Saved:
+    """The progress after a push, as a checkpoint keeps it (see :class:`_Progress`): the next
+    push, the execution env's state, the policy's, the phases' times, how many of the run's
+    actions (and states) it covers, and this process's wall time so far, seconds."""
+
+    step: int
+    snapshot: Snapshot
+    policy: dict[str, Any]
+    phases: dict[str, float]
+    actions: int
+    elapsed_here: float
+
+
+@contextmanager
+def _flushed_on_error(flush: Callable[[], Any]) -> Iterator[None]:
+    """Run ``flush`` if the block raises (Ctrl-C, SIGTERM, a fault), then let the error go on."""
+    try:
+        yield
+    except BaseException:
+        flush()
+        raise
+
+
+def _write_checkpoint(path: Path, run: _Progress, saved: _Saved) -> None:
+    """Write ``run`` as it was at ``saved`` (its per-push arrays may hold rows of a later push
+    already: a resumed run writes those again before it reads them)."""
     tree = {f.name: getattr(run, f.name) for f in dataclasses.fields(_Progress)}
-    # states and actions as two (K, n) arrays, not K small ones: the file is rewritten after
-    # every push, and encoding a growing list row by row made that quadratic in the run's length
-    tree.update(snapshot=snapshot_tree(run.snapshot), elapsed=run.elapsed + elapsed_here,
-                states=np.array(run.states), actions=np.array(run.actions))
+    # states and actions as two (K, n) arrays, not K small ones: encoding a growing list row by
+    # row made every write cost as much as the run's length
+    tree.update(step=saved.step, snapshot=snapshot_tree(saved.snapshot), policy=saved.policy, phases=saved.phases,
+                elapsed=run.elapsed + saved.elapsed_here, states=np.array(run.states[:saved.actions]),
+                actions=np.array(run.actions[:saved.actions]))
     write_checkpoint(path, tree)
 
 

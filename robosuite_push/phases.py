@@ -8,7 +8,7 @@ inside the search's loops:
 - ``search``: choosing each push (every candidate simulated in the search envs);
 - ``execution``: executing the pushes in the execution env (and recording its state);
 - ``identification``: the fit of the box's dynamics, and the one-step predictions it reports;
-- ``checkpoints``: writing the run's progress after every push;
+- ``checkpoints``: taking the run's progress after every push, writing it now and then;
 - ``other``: the rest of the run (bookkeeping, the metrics);
 - ``writing_outputs``: result.hdf5, trajectory.png (and the video), metrics.json;
 - ``baseline``: the constant-push baseline run beside it (``--baseline`` only).

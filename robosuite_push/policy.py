@@ -24,6 +24,8 @@ and an axis-angle orientation, rod down):
 
 from __future__ import annotations
 
+import copy
+
 import os
 import time
 from dataclasses import dataclass, field
@@ -286,7 +288,8 @@ class VideoImitationPolicy:
             "step": self._next_step,
             "push_axis": self.push_axis,
             "rng": self._rng.bit_generator.state,
-            "method": {name: getattr(self.method, name) for name in carried},
+            # copies: a checkpoint may be written pushes after this was taken
+            "method": {name: copy.deepcopy(getattr(self.method, name)) for name in carried},
             "identifier": self.identifier.state() if self.identifier is not None else None,
             "evaluations": self.evaluator.evaluations,
             "rejected": dict(self.evaluator.rejected),

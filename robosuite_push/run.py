@@ -22,6 +22,7 @@ from robosuite_push.env.factory import unwrap
 from robosuite_push.env.model_xml import execution_model_xml
 from robosuite_push.errors import InputError
 from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
+from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S
 from robosuite_push.outputs.files import write_json
 from robosuite_push.outputs.plots import plot_trajectory
 from robosuite_push.outputs.result import result_demo
@@ -144,11 +145,13 @@ def check_demo_reachable(demo, source: str, env=None) -> None:
 
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
             progress: bool = False, resume: bool = False, video: bool = False,
-            source_video: str | Path | None = None) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
+            source_video: str | Path | None = None,
+            checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
     """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
 
-    While it runs, ``out/checkpoint.h5`` holds its progress after every executed push (and is
-    left there if the run is interrupted or faults); ``resume=True`` continues from it.
+    While it runs, ``out/checkpoint.h5`` holds its progress, written at most every
+    ``checkpoint_every_s`` seconds and at once when the run is interrupted or faults (then it is
+    left there); ``resume=True`` continues from it.
     ``video=True`` also renders ``out/run.mp4`` (green box, red target; beside ``source_video``,
     by default the demo's own video if it lies next to the demo file) and a still, ``run_frame.png``.
 
@@ -172,7 +175,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     checkpoint = out / CHECKPOINT
     read_s = time.perf_counter() - started
     result = imitate(demo.env_info, demo.target_poses, method, config, progress=progress, checkpoint=checkpoint,
-                     resume=resume, execution=execution)
+                     resume=resume, execution=execution, checkpoint_every_s=checkpoint_every_s)
     runs = {method.name: result}
     phases = PhaseTimer(result.metrics["phase_times_s"])
     phases.add("setup", read_s)  # reading and checking the demo

@@ -386,7 +386,7 @@ PHASE_ROWS = (
     ("search", "search: choosing each push (candidates simulated in the search envs)"),
     ("execution", "execution: the pushes executed in the execution env"),
     ("identification", "identification: the fit, and the one-step predictions it reports"),
-    ("checkpoints", "checkpoints: the run's progress written after every push"),
+    ("checkpoints", "checkpoints: the run's progress, taken after every push, written every 5 s"),
     ("writing_outputs", "writing outputs: result.hdf5, trajectory.png, metrics.json"),
     ("other", "other: bookkeeping, metrics"),
 )

@@ -26,9 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, positive_int, run, was_interrupted,
+    METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, non_negative_float, positive_int, run, was_interrupted,
 )
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
+from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 #: The demo --from-video makes, in the output folder.
@@ -89,6 +90,9 @@ def main() -> int:
     parser.add_argument("--baseline", action="store_true", help="also run the baseline and print it beside")
     parser.add_argument("--force", action="store_true", help="overwrite existing results in --out")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+    parser.add_argument("--checkpoint-every", type=non_negative_float, default=CHECKPOINT_EVERY_S, metavar="SECONDS",
+                        help=f"write the run's progress at most this often ({CHECKPOINT_EVERY_S:g} s; 0: after every "
+                             "push); an interrupted run writes it at once")
     parser.add_argument("--video", action="store_true", help="also render run.mp4 (green box, red target) and run_frame.png")
     parser.add_argument("--source-video", default=None, help="the demo's video, shown beside the run (default: "
                         "the file the demo names, if it lies next to the demo)")
@@ -122,7 +126,8 @@ def main() -> int:
         source_video = source_video or args.from_video
     try:
         metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
-                                resume=args.resume, video=args.video, source_video=source_video)
+                                resume=args.resume, video=args.video, source_video=source_video,
+                                checkpoint_every_s=args.checkpoint_every)
     except (KeyboardInterrupt, SystemError) as err:
         if not was_interrupted(err):
             raise

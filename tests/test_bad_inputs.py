@@ -239,6 +239,8 @@ CASES = [
     case(IMITATE, "force-cost-nan", "--force-cost nan " + IM, "--force-cost", "≥ 0"),
     case(IMITATE, "pusher-friction-negative", "--pusher-friction -0.1 " + IM, "--pusher-friction", "≥ 0"),
     case(IMITATE, "workers-0", "--workers 0 " + IM, "--workers"),
+    case(IMITATE, "checkpoint-every-negative", "--checkpoint-every -1 " + IM, "--checkpoint-every", "≥ 0"),
+    case(IMITATE, "checkpoint-every-nan", "--checkpoint-every nan " + IM, "--checkpoint-every", "≥ 0"),
     case(IMITATE, "method-unknown", "--method magic " + IM, "--method", "magic"),
     case(IMITATE, "gap-unknown", "--gap huge " + IM, "--gap", "huge"),
     case(IMITATE, "option-unknown", "--bogus " + IM, "--bogus"),

@@ -9,7 +9,7 @@ from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.factory import CONTROL_FREQ, make_env
-from robosuite_push.imitation import imitate
+from robosuite_push.imitation import imitate, load_checkpoint
 from robosuite_push.policy import ImitationConfig, target_velocities
 from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
 from robosuite_push.search.methods import StepContext, auto_method
@@ -113,7 +113,8 @@ def test_an_interrupted_run_resumes_with_its_plan(tmp_path, make):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        imitate(demo.env_info, targets, make(), config, progress=False, on_step=stop, checkpoint=checkpoint)
-    assert checkpoint.exists()
+        imitate(demo.env_info, targets, make(), config, progress=False, on_step=stop, checkpoint=checkpoint,
+                checkpoint_every_s=600.0)
+    assert load_checkpoint(checkpoint).step == 41  # written after the first push, then at the interrupt
     resumed = imitate(demo.env_info, targets, make(), config, progress=False, checkpoint=checkpoint, resume=True)
     assert np.array_equal(resumed.states, full.states) and np.array_equal(resumed.actions, full.actions)

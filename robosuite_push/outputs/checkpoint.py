@@ -26,6 +26,12 @@ from robosuite_push.outputs.files import atomic_path
 FORMAT = "robosuite_push checkpoint 1"
 #: Array dtypes a checkpoint holds (numbers and booleans only).
 _KINDS = "biuf"
+#: Wall time between a run's checkpoint writes, seconds (``imitate``). A write costs 5 ms early
+#: in a run and up to 70 ms late in an ``--identify`` one (its window's snapshots, its
+#: optimizer's record): written after every push, they took 5 % of the default run's time and
+#: 9 % of an ``--identify`` run's. A killed process loses at most this much progress; an
+#: interrupted one (Ctrl-C, SIGTERM) or one that faults writes its last push at once.
+CHECKPOINT_EVERY_S = 5.0
 
 
 def _encode(node: Any, buffers: dict[str, list[np.ndarray]], sizes: dict[str, int]) -> Any:
