@@ -46,6 +46,8 @@ def plot_trajectory(
         ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    # fixed margins, not tight_layout(): that draws the figure once more to measure its text,
+    # which on a run's first figure (fonts not loaded yet) cost ≈ 0.3 s of the run's outputs
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.12, top=0.85 if title else 0.9, wspace=0.25)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
