@@ -323,8 +323,8 @@ class VideoImitationPolicy:
             if face != self.push_axis:
                 yield from self._recontact(i, box_pose, face)
                 self.push_axis, box_pose = face, env.box_pose
-                if hasattr(self.method, "new_face"):  # what it carries of the old face's contact
-                    self.method.new_face()
+                if hasattr(self.method, "replan"):  # what it carries of the old face's contact
+                    self.method.replan()
         yield self._push(i, box_pose)
 
     def _approach(self) -> Iterator[np.ndarray]:
@@ -358,6 +358,8 @@ class VideoImitationPolicy:
         held = Push(0.0, centre, normal)
         goal = self._rest_goal(targets[i:], box_pose, centre, normal) if method.searches else None
         if goal is not None:
+            if hasattr(method, "replan"):  # the rod is held at the face's centre: plan afresh from there
+                method.replan()
             return self._record(i, snapshot, hold_action(goal), held, simulated=False, held=True)
         ctx = StepContext(step=i, box_pose=box_pose, target_now=targets[i], target_next=targets[i + 1],
                           error=float(np.linalg.norm(box_pose[:3] - targets[i, :3])), face_centre=centre,
@@ -382,7 +384,7 @@ class VideoImitationPolicy:
         gate = self.config.rest_gate
         if gate is None:
             return None
-        resting = rest_ahead(targets, box_pose, gate)
+        resting = rest_ahead(targets, box_pose, gate, normal)
         if resting > gate.lookahead:
             return pre_contact(box_pose, self.push_axis, self._geometry)
         if resting > 0:

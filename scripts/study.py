@@ -63,6 +63,7 @@ def main() -> int:
     from tqdm import tqdm
 
     from robosuite_push.demo.io import read_demo
+    from robosuite_push.demo.placement import moved_start
     from robosuite_push.errors import InputError
     from robosuite_push.errors import SimulationFault
     from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
@@ -175,21 +176,6 @@ def main() -> int:
     (out / f"{args.name}.json").write_text(json.dumps(table, indent=2) + "\n")
     print(text)
     return 0
-
-
-def moved_start(demo, dx_mm: float, dy_mm: float, dyaw_deg: float):
-    """``demo`` with the box's start pose (``env_info["box_init_pose"]``) moved by ``dx_mm``,
-    ``dy_mm`` (world frame, millimetres) and turned by ``dyaw_deg`` about world z, its targets
-    unchanged."""
-    import dataclasses
-
-    import numpy as np
-    from scipy.spatial.transform import Rotation
-
-    pose = np.asarray(demo.env_info["box_init_pose"], dtype=float)
-    quat = (Rotation.from_euler("z", dyaw_deg, degrees=True) * Rotation.from_quat(np.roll(pose[3:], -1))).as_quat()
-    moved = [pose[0] + 1e-3 * dx_mm, pose[1] + 1e-3 * dy_mm, pose[2], *np.roll(quat, 1)]
-    return dataclasses.replace(demo, env_info={**demo.env_info, "box_init_pose": [float(v) for v in moved]})
 
 
 if __name__ == "__main__":

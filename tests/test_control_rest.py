@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from robosuite_push.control.rest import RestGate, rest_ahead, target_rests
+from robosuite_push.control.faces import dominant_push_axis
+from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo
+from robosuite_push.demo.placement import moved_start
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.search.methods import make_method
 from tests.conftest import REAL, ROOT
@@ -21,24 +24,32 @@ def _poses(xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.column_stack([xy, np.full(len(xy), 0.85), np.cos(yaw / 2), np.zeros((len(xy), 2)), np.sin(yaw / 2)])
 
 
-def test_rest_needs_a_still_target_ahead_and_the_box_on_it():
-    gate = RestGate(lookahead=3)
+def test_rest_needs_a_still_target_ahead_and_the_box_not_behind_it():
+    gate, n = RestGate(lookahead=3), np.array([0.0, 1.0, 0.0])  # pushed along +y
     still = _poses(np.zeros((10, 2)), np.zeros(10))
     box = still[0]
-    assert target_rests(still, box, gate)
+    assert target_rests(still, box, gate, n)
     moving = still.copy()
     moving[4:, 0] += 1e-3  # moves 4 steps on: inside the lookahead (1 + 3)
-    assert not target_rests(moving, box, gate)
-    assert target_rests(moving[0:], box, RestGate(lookahead=2))
+    assert not target_rests(moving, box, gate, n)
+    assert target_rests(moving[0:], box, RestGate(lookahead=2), n)
     turning = still.copy()
     turning[2:] = _poses(np.zeros((8, 2)), np.full(8, 1e-3))
-    assert not target_rests(turning, box, gate)
-    off = box.copy()
-    off[1] += 0.003  # the box 3 mm off its target: it is still pushed onto it
-    assert not target_rests(still, off, gate)
-    assert not target_rests(still[:1], box, gate)  # no next target
-    assert rest_ahead(moving, box, gate) == 3 and rest_ahead(still, box, gate) == gate.lookahead + 1
-    assert rest_ahead(still, off, gate) == 0
+    assert not target_rests(turning, box, gate, n)
+    behind = box.copy()
+    behind[1] -= 0.003  # the box 3 mm short of its target: it is still pushed onto it
+    assert not target_rests(still, behind, gate, n)
+    for dx, dy in [(0.0, 0.003), (0.005, 0.0), (-0.005, 0.001)]:  # past it or beside it: no push helps
+        off = box.copy()
+        off[:2] += [dx, dy]
+        assert target_rests(still, off, gate, n), (dx, dy)
+        turned = _poses(off[None, :2], np.array([np.deg2rad(1.0)]))[0]  # and turned 1° off it: pushed
+        assert not target_rests(still, turned, gate, n), (dx, dy)
+    turned_on = _poses(box[None, :2], np.array([np.deg2rad(1.0)]))[0]
+    assert target_rests(still, turned_on, gate, n)  # on it (within 2 mm), turned or not: held, as ever
+    assert not target_rests(still[:1], box, gate, n)  # no next target
+    assert rest_ahead(moving, box, gate, n) == 3 and rest_ahead(still, box, gate, n) == gate.lookahead + 1
+    assert rest_ahead(still, behind, gate, n) == 0
 
 
 def _first_moving(poses: np.ndarray) -> int:
@@ -87,3 +98,25 @@ def test_a_first_second_at_rest_leaves_the_box_still(method):
     assert moved.max() <= 0.5e-3, moved
     assert result.held[: rest - 1].all() and not result.held[rest + 1:].any()
     assert result.metrics["rest_steps"] == int(result.held.sum())
+
+
+@pytest.mark.parametrize("along, beside, held", [(4.0, 0.0, True), (0.0, 4.0, True), (0.0, 0.0, True),
+                                                (-4.0, 0.0, False)], ids=["past", "beside", "on", "short"])
+def test_a_box_no_push_can_bring_nearer_is_left_alone(along, beside, held):
+    """``arc90_r02``'s first second at rest, the box started 4 mm off its target (mm along the
+    push, and across it): past it or beside it, no push can bring it nearer, so the rod waits
+    and the box stays where it started; short of it, it is pushed on."""
+    demo = read_demo(ROOT / "demos" / "human" / "arc90_r02.hdf5")
+    targets = demo.target_poses[: _first_moving(demo.target_poses) - 4]
+    axis = dominant_push_axis(targets)  # the face the run pushes
+    _, normal, tangent = face_frame(targets[0], axis, demo.env_info["scene"]["box_size"])
+    dx, dy = (along * normal + beside * tangent)[:2]  # mm, world frame
+    demo = moved_start(demo, dx, dy, 0.0)
+    result = imitate(demo.env_info, targets, make_method("paper", 10, 1e-5), ImitationConfig(seed=2), progress=False)
+    assert (result.push_axes == axis).all()
+    start = np.asarray(demo.env_info["box_init_pose"][:2])
+    moved = float(np.linalg.norm(result.achieved[1:, :2] - start, axis=1).max())
+    if held:
+        assert result.held.all() and moved <= 0.05e-3, (result.held, moved)
+    else:
+        assert not result.held[:3].any() and moved > 1e-3, (result.held, moved)

@@ -70,7 +70,7 @@ def test_a_step_keeps_its_plan_inside_the_bounds_and_warm_starts_the_next(pushin
         assert np.array_equal(got.action, choice.action) and np.array_equal(third._plan, plan)
     finally:
         parallel.close()
-    mpc.new_face()
+    mpc.replan()
     assert mpc._plan is None
 
 

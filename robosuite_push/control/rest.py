@@ -3,10 +3,13 @@
 A person's push starts after a rest and often stops on the way; the demo's targets then stay
 put for a while (the video stage holds a resting box exactly still). A search that keeps
 choosing pushes there can only do harm: the box is where it should be, and any push that
-reaches it moves it. While the target rests and the box is on it, the rod waits behind the
-face's centre (where the approach left it) and the search does not run; a few steps before the
-target moves on, the rod is pressed lightly onto the face (less than the box's friction), so
-the first push starts in contact.
+reaches it moves it. Nor can a rod, which only pushes, bring back a box that is level with a
+resting target or past it along the push, or beside it: a push that reached it would carry it
+further on (it can still turn a box that is rotated off the target, by pushing off-centre).
+While the target rests and the box is on it, or not behind it and not rotated off it, the rod
+waits behind the face's centre and the search does not run; a few steps before the target
+moves on, the rod is pressed lightly onto the face (less than the box's friction), so the first
+push starts in contact. A box left short of a stop, or turned off it, is still pushed.
 
 Units: metres and radians.
 """
@@ -27,8 +30,9 @@ class RestGate:
     Attributes:
         max_step: the target moves less than this from step ``i`` to ``i + 1``, metres.
         max_turn: and turns less than this, radians.
-        max_error: and the box is within this of the target now, metres (a box left short of
-            a stop is still pushed onto it).
+        max_error: and the box is within this of the target now, metres; or it is less than
+            this behind the target along the push and turned less than ``max_yaw_error`` off it.
+        max_yaw_error: radians.
         lookahead: the rest must last this many steps more for the rod to wait behind the face;
             in the last ones of a rest it is pressed ``preload`` into the face instead, so that it
             is on the face when the target moves (less than the box's friction: it stays put).
@@ -38,28 +42,40 @@ class RestGate:
     max_step: float = 2e-5
     max_turn: float = 2e-4
     max_error: float = 0.002
+    max_yaw_error: float = float(np.deg2rad(0.5))
     lookahead: int = 6
     preload: float = 0.001
 
     def __post_init__(self) -> None:
-        if not (self.max_step >= 0 and self.max_turn >= 0 and self.max_error >= 0 and self.lookahead >= 0
-                and self.preload >= 0):
+        if not (self.max_step >= 0 and self.max_turn >= 0 and self.max_error >= 0 and self.max_yaw_error >= 0
+                and self.lookahead >= 0 and self.preload >= 0):
             raise ValueError(f"RestGate: every field must be ≥ 0, got {self}")
 
 
-def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> int:
-    """How many control steps from now, up to ``gate.lookahead + 1``, the target rests and the
-    box, at ``box_pose`` (7,), is on it (0: the step now moves, or the box is off the target).
-    ``targets`` (L, 7) are the target now and the next ones, world frame."""
+def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> int:
+    """How many control steps from now, up to ``gate.lookahead + 1``, the target rests and no
+    push can bring the box, at ``box_pose`` (7,), nearer it: the box is on it, or not behind it
+    along the push and not turned off it (0: the step now moves, or a push can help; see
+    :class:`RestGate`). ``targets`` (L, 7) are the target now and the next ones, ``normal`` (3,)
+    the pushed face's inward normal (the push's direction), world frame."""
     window = targets[: gate.lookahead + 2]
-    if len(window) < 2 or np.linalg.norm(box_pose[:2] - targets[0, :2]) >= gate.max_error:
+    if len(window) < 2 or not _nothing_to_push(targets[0], box_pose, gate, normal):
         return 0
     turns = np.abs(wrap(np.diff(planar(window)[:, 2])))
     still = (np.linalg.norm(np.diff(window[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
     return int(np.argmin(still)) if not still.all() else len(still)
 
 
-def target_rests(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate) -> bool:
-    """Whether the target rests through the gate's lookahead with the box on it (the rod waits
-    behind the face): :func:`rest_ahead` beyond ``gate.lookahead``."""
-    return rest_ahead(targets, box_pose, gate) > gate.lookahead
+def _nothing_to_push(target: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
+    """Whether a resting target (7,) is one that no push brings the box nearer (:class:`RestGate`)."""
+    error = target[:2] - box_pose[:2]
+    if np.linalg.norm(error) < gate.max_error:
+        return True
+    turned = abs(float(wrap(planar(target)[2] - planar(box_pose)[2])))
+    return float(error @ np.asarray(normal)[:2]) < gate.max_error and turned < gate.max_yaw_error
+
+
+def target_rests(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
+    """Whether the target rests through the gate's lookahead with the box not behind it (the
+    rod waits behind the face): :func:`rest_ahead` beyond ``gate.lookahead``."""
+    return rest_ahead(targets, box_pose, gate, normal) > gate.lookahead

@@ -266,3 +266,15 @@ def check_clear_start(start_pose: np.ndarray, scene: SceneConfig, robot: RobotSt
         raise InputError(f"{source}: the box starts {max(gap, 0.0) * 100:.1f} cm from the robot's pusher at its "
                          f"start pose (at x={robot.rod_xy[0]:.3f}, y={robot.rod_xy[1]:.3f} m; at least "
                          f"{clearance_m * 100:g} cm needed): the approach would knock it")
+
+
+def moved_start(demo, dx_mm: float, dy_mm: float, dyaw_deg: float):
+    """``demo`` with the box's start pose (``env_info["box_init_pose"]``) moved by ``dx_mm``,
+    ``dy_mm`` (world frame, millimetres) and turned by ``dyaw_deg`` about world z, its targets
+    unchanged: a start the demo does not dictate."""
+    import dataclasses
+
+    pose = np.asarray(demo.env_info["box_init_pose"], dtype=float)
+    quat = (Rotation.from_euler("z", dyaw_deg, degrees=True) * Rotation.from_quat(np.roll(pose[3:], -1))).as_quat()
+    moved = [pose[0] + 1e-3 * dx_mm, pose[1] + 1e-3 * dy_mm, pose[2], *np.roll(quat, 1)]
+    return dataclasses.replace(demo, env_info={**demo.env_info, "box_init_pose": [float(v) for v in moved]})

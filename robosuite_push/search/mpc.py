@@ -80,8 +80,9 @@ class RideMPC:
             raise ValueError(f"RideMPC: horizon, iterations ≥ 1 and 1 ≤ elites ≤ samples / iterations, got "
                              f"{self.horizon}, {self.iterations}, {self.elites}, {self.samples}")
 
-    def new_face(self) -> None:
-        """The rod has re-contacted another face: plan afresh from where it is on it."""
+    def replan(self) -> None:
+        """The rod was moved without the plan (it re-contacted another face, or waited behind
+        the face's centre while the target rested): plan afresh from where it is on the face."""
         self._plan = None
 
     @property

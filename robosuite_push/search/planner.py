@@ -103,8 +103,9 @@ class PushPlanner:
     carried: ClassVar[tuple[str, ...]] = ("_offset",)
     _offset: float | None = field(default=None, repr=False)
 
-    def new_face(self) -> None:
-        """The rod has re-contacted another face: start from where it is on it."""
+    def replan(self) -> None:
+        """The rod was moved without the planner (re-contact, or a rest behind the face's
+        centre): start from where it is on the face."""
         self._offset = None
 
     @property
