@@ -25,7 +25,6 @@ and an axis-angle orientation, rod down):
 from __future__ import annotations
 
 import copy
-
 import os
 import time
 from dataclasses import dataclass, field

@@ -76,6 +76,6 @@ def _nothing_to_push(target: np.ndarray, box_pose: np.ndarray, gate: RestGate, n
 
 
 def target_rests(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
-    """Whether the target rests through the gate's lookahead with the box not behind it (the
-    rod waits behind the face): :func:`rest_ahead` beyond ``gate.lookahead``."""
+    """Whether the target rests through the gate's lookahead and no push can bring the box
+    nearer it (the rod waits behind the face): :func:`rest_ahead` beyond ``gate.lookahead``."""
     return rest_ahead(targets, box_pose, gate, normal) > gate.lookahead
