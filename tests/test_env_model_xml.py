@@ -16,8 +16,8 @@ import robosuite
 from robosuite_push.config import GapConfig
 from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.env.execution import make_execution_env
-from robosuite_push.env.factory import unwrap
-from robosuite_push.env.model_xml import CONSTANTS_MASS_PREFIX, execution_model_xml, model_xml
+from robosuite_push.env.factory import make_env, unwrap
+from robosuite_push.env.model_xml import CONSTANTS_MASS_PREFIX, execution_model_xml, model_xml, without_visual_meshes
 from robosuite_push.run import JobSettings, run_job
 from tests.conftest import DEFAULT_DEMO
 
@@ -66,7 +66,7 @@ def demo():
 def test_model_file_compiles_to_the_execution_env(demo, seed, gap):
     """Every numeric field of the model robosuite's playback builds equals the execution env's
     (masses, frictions, inertias and the constants MuJoCo derives from them)."""
-    execution, dynamics = make_execution_env(demo.env_info, GapConfig.named(gap), seed)
+    execution, dynamics = make_execution_env(demo.env_info, GapConfig.named(gap), seed, visual_meshes=True)
     xml = execution_model_xml(demo.env_info, dynamics)
     played = robosuite_playback_env(demo.env_info, xml)
     exe = unwrap(execution)
@@ -91,7 +91,7 @@ def test_model_file_read_from_the_execution_env_itself(demo):
 
 def test_nominal_model_xml_recompiles_bit_for_bit(demo):
     """The MJCF robosuite compiled (full precision, its compiler flags), compiled again."""
-    nominal = unwrap(make_execution_env(demo.env_info, None, 0)[0])
+    nominal = unwrap(make_execution_env(demo.env_info, None, 0, visual_meshes=True)[0])
     played = robosuite_playback_env(demo.env_info, model_xml(nominal))
     assert differing_fields(played.sim.model._model, nominal.sim.model._model) == []
 
@@ -141,3 +141,43 @@ def test_robosuite_playback_replays_a_result(result_file):
     # the nominal world (what model_file held before) does not replay the run
     nominal = robosuite_playback_env(env_info, execution_model_xml(env_info, None))
     assert replay_errors(nominal, states, actions)[0] > BOX_TOLERANCE_M
+
+
+#: Where a world without visual meshes may differ from the full one: the meshes, their BVHs,
+#: the name and path tables, and the shapes and frames of the geoms that showed them (1 mm
+#: spheres now); every geom field is checked equal on the other geoms.
+MESH_FIELD_PREFIXES = ("mesh_", "bvh_", "name_", "names_map", "tex_pathadr", "geom_")
+
+
+def test_a_world_without_visual_meshes_is_the_full_one_but_for_them(demo):
+    """What an env without a renderer compiles: the same geoms by name and id, no visual mesh,
+    every body, joint, dof, actuator and collision geom field equal to the full world's."""
+    full, bare = make_env(demo.env_info, has_offscreen_renderer=True), make_env(demo.env_info)
+    assert full.visual_meshes and not bare.visual_meshes
+    a, b = full.sim.model._model, bare.sim.model._model
+    assert a.ngeom == b.ngeom and full.sim.model.geom_names == bare.sim.model.geom_names
+    shown = [g for g in range(a.ngeom) if a.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+             and not (a.geom_contype[g] or a.geom_conaffinity[g])]
+    assert len(shown) > 40 and b.nmesh < a.nmesh
+    assert all(b.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE for g in shown)
+    differ = differing_fields(a, b)
+    assert "geom_type" in differ
+    assert [f for f in differ if not f.startswith(MESH_FIELD_PREFIXES)] == []
+    rest = np.setdiff1d(np.arange(a.ngeom), shown)
+    fa, fb = numeric_fields(a), numeric_fields(b)
+    assert [f for f in fa if f.startswith("geom_") and not np.array_equal(fa[f][rest], fb[f][rest])] == []
+    # robosuite's MJCF of the world keeps them (a result's model_file is written from it)
+    assert model_xml(bare) == model_xml(full) and without_visual_meshes(model_xml(bare)) != model_xml(bare)
+
+
+def test_a_run_without_visual_meshes_replays_exactly_in_the_full_world(result_file):
+    """The run's envs compiled no visual meshes; robosuite's playback compiles them, and its
+    replay of the actions gives the recorded states to the last bit."""
+    with h5py.File(result_file, "r") as f:
+        env_info = json.loads(f["data"].attrs["env_info"])
+        model_file = f["data/demo_1"].attrs["model_file"]
+        states = f["data/demo_1/states"][()]
+        actions = np.array(f["data/demo_1/actions"][()])
+    env = robosuite_playback_env(env_info, model_file)
+    assert env.sim.model.nmesh > make_env(env_info).sim.model.nmesh
+    assert replay_errors(env, states, actions) == (0.0, 0.0)

@@ -57,7 +57,7 @@ def apply_dynamics(env, dynamics: dict[str, Any]) -> None:
 
 
 def make_execution_env(
-    info: dict[str, Any], gap: GapConfig | None, seed: int
+    info: dict[str, Any], gap: GapConfig | None, seed: int, **runtime: Any
 ) -> tuple[StateCloningWrapper, dict[str, Any]]:
     """Build the execution env and draw its dynamics once.
 
@@ -65,12 +65,14 @@ def make_execution_env(
         info: the run's ``env_info`` (:func:`~robosuite_push.env.factory.env_info`).
         gap: how far the dynamics may differ; ``None`` for none (debugging only).
         seed: seeds the draw.
+        runtime: passed on to :func:`~robosuite_push.env.factory.make_env` (e.g.
+            ``visual_meshes=True``; the draw does not depend on them).
 
     Returns:
         env: ``StateCloningWrapper(DomainRandomizationWrapper(PushBox))``, reset, dynamics drawn.
         dynamics: nominal and drawn values, the factors, the gap and the seed (JSON-able).
     """
-    base = make_env(info)
+    base = make_env(info, **runtime)
     nominal = read_dynamics(base)
     if gap is None:
         return StateCloningWrapper(base), {"gap": None, "seed": seed, "nominal": nominal, "drawn": nominal,

@@ -63,11 +63,17 @@ def env_info(scene: SceneConfig, box_init_pose: np.ndarray, **overrides: Any) ->
 def make_env(info: dict[str, Any], **runtime: Any):
     """``robosuite.make(**info, **RUNTIME_KWARGS)``, reset and ready.
 
+    An env without a renderer is built without the robot's visual meshes (``visual_meshes``
+    of :class:`~robosuite_push.env.push_box.PushBox`: the same dynamics, ≈ 1 s sooner).
+
     Args:
         info: :func:`env_info` output (e.g. read back from a demo file).
-        runtime: replaces any of :data:`RUNTIME_KWARGS` (e.g. ``has_offscreen_renderer=True``).
+        runtime: replaces any of :data:`RUNTIME_KWARGS` (e.g. ``has_offscreen_renderer=True``),
+            or sets ``visual_meshes``.
     """
-    env = robosuite.make(**info, **{**RUNTIME_KWARGS, **runtime})
+    runtime = {**RUNTIME_KWARGS, **runtime}
+    runtime.setdefault("visual_meshes", bool(runtime["has_renderer"] or runtime["has_offscreen_renderer"]))
+    env = robosuite.make(**info, **runtime)
     env.reset()
     return env
 

@@ -106,6 +106,33 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
             env.close()
 
 
+def without_visual_meshes(xml: str) -> str:
+    """``xml`` with its visual mesh geoms (a ``mesh`` and no collisions: ``contype`` and
+    ``conaffinity`` 0) made 1 mm spheres, and without the meshes only they used.
+
+    What a world that is never rendered need not compile: the Panda's visual meshes are 37 MB of
+    OBJ, ≈ 1 s to parse in a process's first compile, 0.16 s in each later one. They carry no
+    mass (robosuite's ``inertiagrouprange="0 0"`` leaves group-1 geoms out of the inertia), and
+    the geoms stay, names and ids as they were (robosuite maps them for segmentation): the model
+    steps exactly as the full one, bit for bit (``tests/test_env_model_xml.py``).
+    """
+    root = ET.fromstring(xml)
+    emptied = False
+    for geom in root.find("worldbody").iter("geom"):
+        if geom.get("mesh") and geom.get("contype") == "0" and geom.get("conaffinity") == "0":
+            del geom.attrib["mesh"]
+            geom.set("type", "sphere")
+            geom.set("size", "0.001")
+            emptied = True
+    if not emptied:
+        return xml
+    used = {g.get("mesh") for g in root.iter("geom")}
+    for asset in root.iter("asset"):
+        for mesh in [m for m in asset if m.tag == "mesh" and m.get("name") not in used]:
+            asset.remove(mesh)
+    return ET.tostring(root, encoding="unicode")
+
+
 def apply_constants_mass(model: mujoco.MjModel, data: mujoco.MjData) -> bool:
     """Rederive the mass-dependent constants of a freshly compiled ``model`` at the masses its
     MJCF records (:data:`CONSTANTS_MASS_PREFIX` numerics), keeping the bodies' own masses: the

@@ -8,12 +8,16 @@ registers it with robosuite, so ``robosuite.make("PushBox", robots="Panda", ...)
 
 from __future__ import annotations
 
-from typing import Any
+import contextlib
+import threading
+from typing import Any, Iterator
 
+import mujoco
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.objects import BoxObject
+from robosuite.models.robots import RobotModel
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import CustomMaterial, array_to_string, new_body, new_geom
 from robosuite.utils.observables import Observable, sensor
@@ -23,7 +27,7 @@ from scipy.spatial.transform import Rotation
 from robosuite_push.config import FACE_FRAMES, SceneConfig, TagPlacement
 from robosuite_push.env import pusher  # noqa: F401  (registers the PushRod gripper)
 from robosuite_push.env.assets import TAG_MARGIN_RATIO, tag_texture_path
-from robosuite_push.env.model_xml import apply_constants_mass
+from robosuite_push.env.model_xml import apply_constants_mass, without_visual_meshes
 
 #: Thickness of a tag's visual plate, metres (it sits on the face, visual only).
 _TAG_THICKNESS = 2e-4
@@ -115,6 +119,10 @@ class PushBox(ManipulationEnv):
             two coefficients — the box's own (0.5 nominal, and perturbed with it by the gap).
             A number gives the rod's geom contact priority, so that this coefficient is used
             whatever the box's.
+        visual_meshes: compile the robot's visual meshes. ``False`` for a world that is never
+            rendered (the search and execution envs): its MuJoCo model leaves them out and builds
+            ≈ 1 s sooner, and steps exactly as the full one; ``env.model`` (the MJCF a result's
+            ``model_file`` is written from) keeps them. Not part of ``env_info``.
         reward_shaping: dense reward ``1 - tanh(10 · distance)`` instead of the sparse success.
         Every other argument is robosuite's ``ManipulationEnv``'s, with the same defaults as
         ``Lift`` except ``use_camera_obs=False``.
@@ -158,6 +166,7 @@ class PushBox(ManipulationEnv):
         seed=None,
         extra_cameras: dict[str, dict[str, Any]] | None = None,
         pusher_friction: float | None = None,
+        visual_meshes: bool = True,
     ):
         # scene: table and box
         if scene is None:
@@ -191,6 +200,7 @@ class PushBox(ManipulationEnv):
                 isinstance(pusher_friction, (int, float)) and 0.0 <= pusher_friction < float("inf"))):
             raise ValueError(f"pusher_friction must be a number ≥ 0 or None, got {pusher_friction!r}")
         self.pusher_friction = pusher_friction
+        self.visual_meshes = bool(visual_meshes)
 
         super().__init__(
             robots=robots,
@@ -246,9 +256,19 @@ class PushBox(ManipulationEnv):
 
     # ------------------------------------------------------------------ model
 
+    def _load_robots(self):
+        """robosuite's; without visual meshes, the model robosuite compiles of each robot alone
+        (kept in ``robot_model.mujoco_model``, read nowhere in robosuite) leaves them out too."""
+        if self.visual_meshes:
+            return super()._load_robots()
+        with _robot_models_compiled_without_visual_meshes():
+            super()._load_robots()
+
     def _load_model(self):
         """Table arena, the robot behind the table's edge, the tagged box and the ghost box."""
         super()._load_model()
+        if not self.visual_meshes and without_visual_meshes not in self._xml_processors:
+            self.set_xml_processor(without_visual_meshes)
 
         xpos = self.robots[0].robot_model.base_xpos_offset["table"](self.table_full_size[0])
         self.robots[0].robot_model.set_base_xpos(xpos)
@@ -393,6 +413,29 @@ class PushBox(ManipulationEnv):
         self.sim.data.qpos[self.box_qpos_adr : self.box_qpos_adr + 7] = pose
         self.sim.data.qvel[self.box_qvel_adr : self.box_qvel_adr + 6] = 0.0
         self.sim.forward()
+
+
+_ROBOT_MODEL_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _robot_models_compiled_without_visual_meshes() -> Iterator[None]:
+    """Within: robosuite's ``RobotModel.set_mujoco_model()`` compiles the robot without its
+    visual meshes. robosuite's ``Robot.load_model`` offers no other way in, so the class's method
+    is replaced while a PushBox loads its robots, under a lock the PushBoxes share."""
+    original = RobotModel.set_mujoco_model
+
+    def set_mujoco_model(robot_model, mujoco_model=None):
+        if mujoco_model is None:
+            mujoco_model = mujoco.MjModel.from_xml_string(without_visual_meshes(robot_model.get_xml()))
+        original(robot_model, mujoco_model)
+
+    with _ROBOT_MODEL_LOCK:
+        RobotModel.set_mujoco_model = set_mujoco_model
+        try:
+            yield
+        finally:
+            RobotModel.set_mujoco_model = original
 
 
 def yaw_difference(quat_a, quat_b) -> float:
