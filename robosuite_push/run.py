@@ -24,7 +24,7 @@ from robosuite_push.errors import InputError
 from robosuite_push.imitation import ImitationConfig, ImitationResult, config_dict, imitate
 from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S
 from robosuite_push.outputs.files import write_json
-from robosuite_push.outputs.plots import plot_trajectory
+from robosuite_push.outputs.plots import PlotProcess, plot_trajectory
 from robosuite_push.outputs.result import result_demo
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.identification import IdentificationConfig
@@ -146,7 +146,8 @@ def check_demo_reachable(demo, source: str, env=None) -> None:
 def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force: bool = False,
             progress: bool = False, resume: bool = False, video: bool = False,
             source_video: str | Path | None = None,
-            checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
+            checkpoint_every_s: float = CHECKPOINT_EVERY_S,
+            plots: PlotProcess | None = None) -> tuple[dict[str, Any], dict[str, ImitationResult]]:
     """Imitate the demo at ``demo_path`` and write ``out/`` (see the module docstring).
 
     While it runs, ``out/checkpoint.h5`` holds its progress, written at most every
@@ -154,6 +155,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     left there); ``resume=True`` continues from it.
     ``video=True`` also renders ``out/run.mp4`` (green box, red target; beside ``source_video``,
     by default the demo's own video if it lies next to the demo file) and a still, ``run_frame.png``.
+    ``plots``: draw ``trajectory.png`` there, beside writing ``result.hdf5`` (``None``: here).
 
     Returns:
         the metrics written to ``metrics.json``, and the runs by method name.
@@ -196,10 +198,11 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     model_file = execution_model_xml(demo.env_info, result.execution_dynamics, env=unwrap(execution[0]))
     executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)},
                            model_file)
+    plot = (out / "trajectory.png", demo.target_times, demo.target_poses, {name: r.achieved for name, r in runs.items()},
+            f"{demo_path.name}: {method.name}, seed {settings.seed}, gap {settings.gap}")
+    drawing = plots.submit(plot_trajectory, *plot) if plots is not None else None
     write_demo(out / "result.hdf5", executed)
-    plot_trajectory(out / "trajectory.png", demo.target_times, demo.target_poses,
-                    {name: r.achieved for name, r in runs.items()},
-                    title=f"{demo_path.name}: {method.name}, seed {settings.seed}, gap {settings.gap}")
+    drawing.result() if drawing is not None else plot_trajectory(*plot)
     if video:
         render_outputs(executed, demo_path, out, source_video)
     # metrics.json last, with the time the other outputs took (its own few ms not counted)

@@ -110,6 +110,7 @@ def main() -> int:
         parser.error("--from-video needs --camera")
 
     from robosuite_push.imitation import SimulationFault
+    from robosuite_push.outputs.plots import PlotProcess
     from robosuite_push.run import CHECKPOINT, JobSettings, run_job
 
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
@@ -121,13 +122,15 @@ def main() -> int:
     if not args.out:
         out.parent.mkdir(exist_ok=True)
     demo_path, source_video = source, args.source_video
-    if args.from_video is not None:
-        demo_path = demo_from_video_into(out, args)
-        source_video = source_video or args.from_video
+    # forked before anything starts threads: matplotlib's import and the plot run beside the run
+    plots = PlotProcess() if PlotProcess.available() else None
     try:
+        if args.from_video is not None:
+            demo_path = demo_from_video_into(out, args)
+            source_video = source_video or args.from_video
         metrics, runs = run_job(demo_path, settings, out, force=args.force, progress=not args.no_progress,
                                 resume=args.resume, video=args.video, source_video=source_video,
-                                checkpoint_every_s=args.checkpoint_every)
+                                checkpoint_every_s=args.checkpoint_every, plots=plots)
     except (KeyboardInterrupt, SystemError) as err:
         if not was_interrupted(err):
             raise
@@ -137,6 +140,9 @@ def main() -> int:
     except SimulationFault as err:
         print(f"imitate.py: simulation fault at {err}; progress up to it kept in {out / CHECKPOINT}", file=sys.stderr)
         return 1
+    finally:
+        if plots is not None:
+            plots.close()
 
     print(f"{'method':<10} {'pos err (cm)':>12} {'quat diff':>10} {'yaw err (deg)':>13} {'final (cm)':>10}"
           f" {'evals':>7} {'time (s)':>8}")
