@@ -194,6 +194,8 @@ def imitate(
             config.gap, config.seed)`` returns them, fresh (not stepped); ``None``: built here.
         checkpoint_every_s: wall time between checkpoint writes, seconds (0: after every push).
     """
+    if not 0.0 <= checkpoint_every_s < float("inf"):
+        raise ValueError(f"imitate: checkpoint_every_s must be a number ≥ 0, got {checkpoint_every_s}")
     start = time.perf_counter()
     target_poses = np.asarray(target_poses, dtype=float)
     scene = SceneConfig.from_dict(env_info["scene"])

@@ -177,3 +177,10 @@ def test_a_prebuilt_execution_env_gives_the_same_run_and_must_match_the_config(s
         with pytest.raises(ValueError, match="drawn with seed"):
             imitate(info, targets[:8], PaperSearch(samples=4), config, progress=False,
                     execution=make_execution_env(info, gap, seed))
+
+
+@pytest.mark.parametrize("every", [-1.0, float("nan"), float("inf")])
+def test_a_bad_checkpoint_interval_is_refused_before_anything_is_built(every):
+    demo = read_demo(DEFAULT_DEMO)
+    with pytest.raises(ValueError, match="checkpoint_every_s"):
+        imitate(demo.env_info, demo.target_poses, PaperSearch(samples=2), checkpoint_every_s=every)
