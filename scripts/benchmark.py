@@ -485,7 +485,7 @@ and `{imitate_command(['--identify'])}`, each timed as a whole command, the two 
 
 Workers are threads in one process: the compiled control step releases the GIL, so two search
 envs step at once on two cores without copying snapshots between processes, and a worker costs
-only its env. (A process per worker would carry robosuite's whole import, ~0.7 GB, each.)
+only its env. (A process per worker would carry robosuite's whole import and a first env, ~0.27 GB, each.)
 
 Settings of that run: `{json.dumps(imitate.get('imitate_metrics', {}))}`.
 
