@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -78,8 +79,15 @@ def was_interrupted(err: BaseException) -> bool:
     return False
 
 
-def run(main: Callable[[], int | None]) -> NoReturn:
-    """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2."""
+def run(main: Callable[[], int | None], teardown: bool = True) -> NoReturn:
+    """Run a script's ``main``: an :class:`InputError` becomes one line on stderr and exit 2.
+
+    ``teardown=False``: once ``main`` has returned, the process ends at once (``os._exit``,
+    after flushing stdout, stderr and the logs) instead of tearing the interpreter down: with
+    robosuite, numba's compiled code and a run's MuJoCo worlds loaded that takes ≈ 0.45 s and
+    does nothing a script needs. Only for a ``main`` that closes what it opens (files, pools,
+    processes) itself; atexit handlers do not run.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     # SIGTERM (a scheduler stopping the job) ends the run the way Ctrl-C does; both are also
     # remembered, in case their exception lands in a finalizer, where Python drops it.
@@ -96,4 +104,9 @@ def run(main: Callable[[], int | None]) -> NoReturn:
             raise
         print(f"{os.path.basename(sys.argv[0])}: interrupted", file=sys.stderr)
         sys.exit(130)
+    if not teardown:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        logging.shutdown()
+        os._exit(status or 0)
     sys.exit(status or 0)

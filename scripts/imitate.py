@@ -168,4 +168,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    run(main)
+    run(main, teardown=False)  # main closes its pools and its plot process itself

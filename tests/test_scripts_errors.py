@@ -149,6 +149,18 @@ def test_an_interrupt_wrapped_by_numba_still_counts_as_one():
     assert not was_interrupted(ValueError())
 
 
+@pytest.mark.parametrize("teardown", [True, False])
+def test_a_script_ends_with_its_status_and_its_output_written_with_or_without_teardown(teardown):
+    """``run(main, teardown=False)`` (imitate.py) ends the process at once: the status and every
+    printed byte as with a teardown, only the atexit handlers not run."""
+    code = ("import atexit, sys; from robosuite_push.cli import run; "
+            "atexit.register(lambda: print('tore down', file=sys.stderr)); "
+            f"run(lambda: print('result', end='') or 3, teardown={teardown})")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert (out.returncode, out.stdout) == (3, "result")
+    assert ("tore down" in out.stderr) == teardown
+
+
 def test_feasibility_reads_every_demo_before_printing(tmp_path):
     proc = run_script("feasibility.py", ROOT / "demos" / "default.hdf5", tmp_path / "gone.hdf5")
     assert_clean_error(proc, "gone.hdf5", "not found")
