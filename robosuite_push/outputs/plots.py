@@ -77,7 +77,8 @@ def _import_matplotlib() -> None:
 
 class PlotProcess:
     """Draws plots in a process of its own, forked when this is made: matplotlib's import
-    (≈ 0.4 s) and the drawing (≈ 0.2 s) run on another core beside the run instead of after it.
+    (≈ 0.4 s) runs on another core beside the run, and the drawing (≈ 0.2 s) beside the writing
+    of the other outputs, instead of both after the run.
 
     Make it before the run starts threads (a fork copies only the calling thread); a script's
     ``main`` is the place. The process ignores Ctrl-C and takes SIGTERM as the default (the run's
