@@ -42,6 +42,7 @@ from robosuite_push.env.cloning import Snapshot, snapshot_from_tree, snapshot_tr
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.control.mechanics import wanted_motion_feasible
 from robosuite_push.env.factory import CONTROL_FREQ, unwrap
+from robosuite_push.env.lean_step import LeanStepper
 from robosuite_push.env.pusher import ROD_FRICTION
 from robosuite_push.errors import InputError, SimulationFault, check_interrupt
 from robosuite_push.metrics import pre_push_motion, summary
@@ -209,6 +210,7 @@ def imitate(
         raise ValueError(f"imitate: the execution env was drawn with seed {dynamics['seed']} and gap "
                          f"{dynamics['gap']}, the config asks for seed {config.seed} and gap {gap}")
     exe = unwrap(execution)
+    step = _stepper(execution)
     policy = VideoImitationPolicy(target_poses, method, config, env_info=env_info)
     if resume and checkpoint is not None and checkpoint.exists():
         run = load_checkpoint(checkpoint)
@@ -251,7 +253,7 @@ def imitate(
             stepped = time.perf_counter()
             run.states.append(exe.sim.get_state().flatten())
             run.actions.append(action)
-            execution.step(action)
+            step(action)
             check_interrupt()  # a Ctrl-C that a finalizer swallowed
             if info.kind != "push":
                 phases.add("approach", time.perf_counter() - stepped)
@@ -324,6 +326,16 @@ def contact_friction(env_info: dict[str, Any]) -> float:
     else the larger of the box's and the rod's (MuJoCo takes the larger of two geoms')."""
     scene = SceneConfig.from_dict(env_info["scene"])
     return float(env_info.get("pusher_friction") or max(float(scene.box_friction[0]), ROD_FRICTION))
+
+
+def _stepper(execution) -> Callable[[np.ndarray], Any]:
+    """How the execution env steps: :class:`~robosuite_push.env.lean_step.LeanStepper`, robosuite's
+    ``env.step`` bit for bit without the observations nobody reads here, for the control it
+    reproduces; robosuite's own ``env.step`` for any other."""
+    try:
+        return LeanStepper(execution).step
+    except NotImplementedError:
+        return execution.step
 
 
 def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: np.ndarray, push_axes: np.ndarray,

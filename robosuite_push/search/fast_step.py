@@ -60,8 +60,8 @@ robots' history buffers — and the arm controller's cached state (goal, Jacobia
 end-effector velocity) only by :meth:`FastStepper.sync_controller` (``step(..., sync=True)``) or
 ``restore(..., controller=True)``: code that reads it between steps needs them
 (``control.ik.press_offset``, so ``push_action``). So a search env stepped this way is restored
-from a snapshot before each candidate, and the execution env always steps with robosuite's
-``env.step``. A closed-loop horizon (IK recomputed every step) is ``restore(snap, controller=True)``
+from a snapshot before each candidate, and the execution env steps with robosuite's
+``env.step`` numbers exactly (:class:`~robosuite_push.env.lean_step.LeanStepper`). A closed-loop horizon (IK recomputed every step) is ``restore(snap, controller=True)``
 then ``step(push_action(env, ...), sync=True)`` per step; :meth:`FastStepper.rollout` is for
 actions known in advance. The stepper holds views of the env's MjData: rebuild it if ``env.sim``
 is replaced (a hard reset, ``reset_from_xml_string``). A MuJoCo *fatal* error (``mju_error``, not a
@@ -92,6 +92,7 @@ from numba.extending import intrinsic
 from scipy.spatial.transform import Rotation
 
 from robosuite_push.env.cloning import PHYSICS_STATE, Snapshot, restore_snapshot, take_snapshot
+from robosuite_push.env.lean_step import check_supported
 
 #: Nullspace gains of robosuite's OSC: ``nullspace_torques``' default ``joint_kp = 10`` and its
 #: critically damped ``joint_kv = 2·√10``.
@@ -704,7 +705,10 @@ class FastStepper:
         robot = env.robots[0]
         arm = robot.arms[0]
         controller = robot.composite_controller.part_controllers[arm]
-        _check_supported(env, robot, controller, arm)
+        try:
+            check_supported(env, robot, controller, arm)
+        except NotImplementedError as e:
+            raise NotImplementedError(f"fast_step: {e}") from None
         model, data = env.sim.model._model, env.sim.data._data
         acts = np.asarray(robot._ref_actuators_indexes_dict[arm], dtype=np.intp)
         n = len(controller.qvel_index)
@@ -923,35 +927,6 @@ class FastStepper:
         c.mass_matrix = np.asfortranarray(M[:n, :n])
         c.torques = np.array(self._tau)
         c.new_update = True
-
-
-def _check_supported(env, robot, controller, arm) -> None:
-    """Raise NotImplementedError unless the env's control is what :class:`FastStepper` does."""
-    from robosuite.controllers.parts.arm.osc import OperationalSpaceController
-
-    c, problems = controller, []
-    if not (env.lite_physics and c.lite_physics):
-        problems.append("lite_physics must be True (robosuite's step is then mj_step1 / mj_step2)")
-    if not isinstance(c, OperationalSpaceController) or not c.use_ori:
-        problems.append("the arm controller must be OSC_POSE")
-    else:
-        if (c.input_type, c.input_ref_frame, c.impedance_mode) != ("absolute", "world", "fixed"):
-            problems.append("OSC input must be absolute, in the world frame, with fixed impedance")
-        if c.interpolator_pos is not None or c.interpolator_ori is not None:
-            problems.append("no interpolators")
-        if c.position_limits is not None or c.orientation_limits is not None:
-            problems.append("no position / orientation limits")
-        model = env.sim.model._model
-        base_site = model.site(f"{c.naming_prefix}{c.part_name}_center").id
-        if model.body_weldid[model.site_bodyid[base_site]] != 0:
-            problems.append("the arm's base must be welded to the world (its velocity is taken as zero)")
-    if robot.action_dim != 6:
-        problems.append(f"the action must be 6-dim (got {robot.action_dim})")
-    for name in robot.composite_controller.part_controllers:
-        if name != arm and len(robot._ref_actuators_indexes_dict.get(name, [])) > 0:
-            problems.append(f"part {name!r} has actuators")
-    if problems:
-        raise NotImplementedError("fast_step: " + "; ".join(problems))
 
 
 # ---------------------------------------------------------------------------------------------
