@@ -123,6 +123,11 @@ class PushBox(ManipulationEnv):
             rendered (the search and execution envs): its MuJoCo model leaves them out and builds
             ≈ 1 s sooner, and steps exactly as the full one; ``env.model`` (the MJCF a result's
             ``model_file`` is written from) keeps them. Not part of ``env_info``.
+        push_contacts_only: collide only what a push touches — the rod, the box and the table
+            (the search envs' model). The arm's links, its mount and the floor then generate no
+            contacts and cost no collision tests (a third of ``mj_step``'s time); where none of
+            them touches anything, as in a push, the world steps bit for bit as the full one.
+            The execution env keeps every contact. Not part of ``env_info``.
         reward_shaping: dense reward ``1 - tanh(10 · distance)`` instead of the sparse success.
         Every other argument is robosuite's ``ManipulationEnv``'s, with the same defaults as
         ``Lift`` except ``use_camera_obs=False``.
@@ -167,6 +172,7 @@ class PushBox(ManipulationEnv):
         extra_cameras: dict[str, dict[str, Any]] | None = None,
         pusher_friction: float | None = None,
         visual_meshes: bool = True,
+        push_contacts_only: bool = False,
     ):
         # scene: table and box
         if scene is None:
@@ -201,6 +207,7 @@ class PushBox(ManipulationEnv):
             raise ValueError(f"pusher_friction must be a number ≥ 0 or None, got {pusher_friction!r}")
         self.pusher_friction = pusher_friction
         self.visual_meshes = bool(visual_meshes)
+        self.push_contacts_only = bool(push_contacts_only)
 
         super().__init__(
             robots=robots,
@@ -323,6 +330,16 @@ class PushBox(ManipulationEnv):
         super()._initialize_sim(xml_string=xml_string)
         if apply_constants_mass(self.sim.model._model, self.sim.data._data):
             self.sim.forward()
+        if self.push_contacts_only:
+            _collide_only(self.sim.model._model, self._push_geoms())
+
+    def _push_geoms(self) -> list[int]:
+        """Ids of the geoms a push touches: the rod's, the box's (those of its body) and the table's."""
+        model = self.sim.model._model
+        box_body = model.body(self.box.root_body).id
+        return [g for g in range(model.ngeom)
+                if model.geom(g).name.endswith("rod_collision") or model.geom(g).name == "table_collision"
+                or model.geom_bodyid[g] == box_body]
 
     def _setup_references(self):
         """Indices of the box body, its free joint and the ghost's mocap slot."""
@@ -436,6 +453,13 @@ def _robot_models_compiled_without_visual_meshes() -> Iterator[None]:
             yield
         finally:
             RobotModel.set_mujoco_model = original
+
+
+def _collide_only(model: mujoco.MjModel, geoms: list[int]) -> None:
+    """Take every geom of ``model`` but ``geoms`` out of collision (contype = conaffinity = 0)."""
+    others = np.setdiff1d(np.arange(model.ngeom), geoms)
+    model.geom_contype[others] = 0
+    model.geom_conaffinity[others] = 0
 
 
 def yaw_difference(quat_a, quat_b) -> float:
