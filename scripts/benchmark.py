@@ -70,9 +70,10 @@ def worker_throughput(repeats: int, batch: int = 32) -> dict:
     out = {}
     evaluators = {}
     rss_before = _rss_mb()
-    evaluators[1] = make_evaluator(lambda: StateCloningWrapper(make_env(info)), 1, geometry, 20.0)
+    # as the search builds them: only what a push touches collides (PushBox)
+    evaluators[1] = make_evaluator(lambda: StateCloningWrapper(make_env(info, push_contacts_only=True)), 1, geometry, 20.0)
     rss_one = _rss_mb()
-    evaluators[2] = make_evaluator(lambda: StateCloningWrapper(make_env(info)), 2, geometry, 20.0)
+    evaluators[2] = make_evaluator(lambda: StateCloningWrapper(make_env(info, push_contacts_only=True)), 2, geometry, 20.0)
     rss_two = _rss_mb()
     # Memory one worker adds: its search env, compiled stepper and buffers (the 2-worker pool
     # builds two of them). The first env of a process also pays for robosuite's imports.
@@ -338,6 +339,12 @@ def main() -> int:
         "fast_evals_per_s": eps["fast"],
         "fast_to_limit_ratio": eps["fast"] / eps["limit"],
         "robosuite_to_limit_ratio": eps["robosuite"] / eps["limit"],
+        "lean_evals_per_s": eps["lean"],
+        "lean_to_robosuite_ratio": eps["lean"] / eps["robosuite"],
+        "search_limit_evals_per_s": eps["limit_search"],
+        "search_fast_evals_per_s": eps["fast_search"],
+        "search_limit_to_limit_ratio": eps["limit_search"] / eps["limit"],
+        "search_fast_to_limit_ratio": eps["fast_search"] / eps["limit"],
         "one_worker_evals_per_s": workers[1],
         "two_worker_evals_per_s": workers[2],
         "two_worker_speedup": workers[2] / workers[1],
@@ -448,7 +455,10 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 |---|---:|---:|
 | physics limit | {fmt(f['physics_limit_evals_per_s'])} | 1.00 |
 | robosuite `env.step` | {fmt(f['robosuite_evals_per_s'])} | {fmt(f['robosuite_to_limit_ratio'], '.2f')} |
+| the execution env's lean step (`env.step`'s numbers exactly), {fmt(f['lean_to_robosuite_ratio'], '.2f')}× `env.step` | {fmt(f['lean_evals_per_s'])} | {fmt(f['lean_evals_per_s'] / f['physics_limit_evals_per_s'], '.2f')} |
 | fast path (robosuite's OSC, compiled) | {fmt(f['fast_evals_per_s'])} | {fmt(f['fast_to_limit_ratio'], '.2f')} |
+| physics limit in a search env's world (only the rod, the box and the table collide) | {fmt(f['search_limit_evals_per_s'])} | {fmt(f['search_limit_to_limit_ratio'], '.2f')} |
+| fast path in a search env's world (what the search runs) | {fmt(f['search_fast_evals_per_s'])} | {fmt(f['search_fast_to_limit_ratio'], '.2f')} |
 | evaluator, 1 worker (batches of 32, with IK) | {fmt(f['one_worker_evals_per_s'])} | |
 | evaluator, 2 workers | {fmt(f['two_worker_evals_per_s'])} | speed-up {fmt(f['two_worker_speedup'], '.2f')}× |
 

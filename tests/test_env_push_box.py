@@ -7,7 +7,7 @@ import pytest
 import robosuite
 
 from robosuite_push.config import SceneConfig, TagPlacement
-from robosuite_push.control.ik import Push, push_action
+from robosuite_push.control.ik import Push, face_frame, push_action
 from robosuite_push.env.factory import controller_config, env_info, make_env
 from tests.conftest import approach, box_at, rod_box_force
 
@@ -99,3 +99,38 @@ def test_tag_plate_on_each_configured_face():
         assert model.geom_contype[g] == 0
         offset = data.geom_xpos[g] - box_pos
         assert abs(offset[axis] - sign * 0.5 * scene.box_size[axis]) < 1e-3
+
+
+def test_push_contacts_only_collides_the_rod_box_and_table_and_steps_as_the_full_world(scene):
+    """A search env's world: only the rod, the box and the table collide; through an approach
+    and pushes, where nothing else touches anything, it steps bit for bit as the full world."""
+    import mujoco
+
+    from robosuite_push.env.cloning import PHYSICS_STATE
+
+    info = env_info(scene, box_at(scene, yaw=0.1))
+    full, lean = make_env(info), make_env(info, push_contacts_only=True)
+    model = lean.sim.model._model
+    colliding = {model.geom(g).name for g in range(model.ngeom) if model.geom_contype[g] or model.geom_conaffinity[g]}
+    assert colliding == {"gripper0_right_rod_collision", "table_collision", model.geom(lean.box_geom_id).name}
+    full_model = full.sim.model._model
+    assert sum(bool(full_model.geom_contype[g]) for g in range(full_model.ngeom)) > 10  # links, mount, floor
+    full.reset(), lean.reset()  # (robosuite recompiles on a hard reset: _initialize_sim filters again)
+    assert not lean.sim.model.geom_contype[lean.sim.model.geom("robot0_link7_collision").id]
+
+    def state(env):
+        out = np.empty(mujoco.mj_stateSize(env.sim.model._model, PHYSICS_STATE))
+        mujoco.mj_getState(env.sim.model._model, env.sim.data._data, out, PHYSICS_STATE)
+        return out
+
+    geometry, centre, normal = approach(full, scene, push_axis=2)
+    approach(lean, scene, push_axis=2)
+    assert np.array_equal(state(full), state(lean))
+    start = full.box_pose
+    for k in range(30):
+        centre, normal, _ = face_frame(full.box_pose, 2, scene.box_size)
+        action = push_action(full, Push(12.0 + k % 5, centre, normal), geometry)
+        full.step(action)
+        lean.step(action)
+        assert np.array_equal(state(full), state(lean)), k
+    assert np.linalg.norm(full.box_pose[:2] - start[:2]) > 0.01  # the rod did push the box

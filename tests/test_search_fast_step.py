@@ -225,7 +225,8 @@ def test_bad_actions_are_refused(envs):
 
 def test_measure_reports_all_paths():
     result = measure(repeats=1, evaluations=3, candidates=2)
-    assert set(result["evals_per_s"]) == {"limit", "robosuite", "fast", "fast_full_restore", "fast_python_loop"}
+    assert set(result["evals_per_s"]) == {"limit", "robosuite", "fast", "fast_full_restore", "fast_python_loop", "lean",
+                                          "limit_search", "fast_search"}
     assert result["n_substeps"] == 25
     # robosuite's path is ≈ 6× slower than the fast one on any machine
     assert result["evals_per_s"]["fast"] > 2 * result["evals_per_s"]["robosuite"]

@@ -977,7 +977,11 @@ def measure(info: dict[str, Any] | None = None, repeats: int = 7, evaluations: i
     * ``robosuite``: :func:`restore_snapshot` + robosuite's ``env.step``;
     * ``fast``: :meth:`FastStepper.restore` + :meth:`FastStepper.step`;
     * ``fast_full_restore``: :func:`restore_snapshot` + :meth:`FastStepper.step`;
-    * ``fast_python_loop``: lean restore + the ``loop="python"`` stepper.
+    * ``fast_python_loop``: lean restore + the ``loop="python"`` stepper;
+    * ``lean``: :func:`restore_snapshot` + :class:`~robosuite_push.env.lean_step.LeanStepper`
+      (how the execution env steps: ``env.step``'s numbers exactly);
+    * ``limit_search`` and ``fast_search``: the limit and the fast path in a search env's world,
+      which collides only what a push touches (``PushBox(push_contacts_only=True)``).
 
     The paths run interleaved, ``repeats`` rounds of ``evaluations`` each; the figures are medians
     over rounds, so a busy machine slows all paths alike. Wall-clock figures, and the process's
@@ -990,6 +994,8 @@ def measure(info: dict[str, Any] | None = None, repeats: int = 7, evaluations: i
         "repeats": .., "evaluations": .., "n_substeps": ..}``.
     """
     from robosuite_push.control.ik import Push, face_frame, push_action
+    from robosuite_push.env.factory import env_info, make_env
+    from robosuite_push.env.lean_step import LeanStepper
 
     env, snapshot, geometry = pushing_state(info)
     scene_size = env.scene.box_size
@@ -999,12 +1005,28 @@ def measure(info: dict[str, Any] | None = None, repeats: int = 7, evaluations: i
                for _ in range(candidates)]
     fast = FastStepper.from_env(env)
     fast_py = FastStepper.from_env(env, loop="python")
-    model, data = fast.model, fast.data
+    lean = LeanStepper(env)
+    search = make_env(env_info(env.scene, env.box_init_pose), push_contacts_only=True)
+    fast_search = FastStepper.from_env(search)
+
+    def physics(stepper: FastStepper) -> None:
+        mujoco.mj_setState(stepper.model, stepper.data, snapshot.physics, PHYSICS_STATE)
+        for _ in range(stepper.n_substeps):
+            mujoco.mj_step(stepper.model, stepper.data)
 
     def limit(k: int) -> None:
-        mujoco.mj_setState(model, data, snapshot.physics, PHYSICS_STATE)
-        for _ in range(fast.n_substeps):
-            mujoco.mj_step(model, data)
+        physics(fast)
+
+    def limit_search(k: int) -> None:
+        physics(fast_search)
+
+    def lean_path(k: int) -> None:
+        restore_snapshot(env, snapshot)
+        lean.step(actions[k % candidates])
+
+    def fast_search_path(k: int) -> None:
+        fast_search.restore(snapshot)
+        fast_search.step(actions[k % candidates])
 
     def robosuite(k: int) -> None:
         restore_snapshot(env, snapshot)
@@ -1024,7 +1046,8 @@ def measure(info: dict[str, Any] | None = None, repeats: int = 7, evaluations: i
 
     paths: dict[str, Callable[[int], None]] = {
         "limit": limit, "robosuite": robosuite, "fast": fast_path,
-        "fast_full_restore": fast_full_restore, "fast_python_loop": fast_python_loop,
+        "fast_full_restore": fast_full_restore, "fast_python_loop": fast_python_loop, "lean": lean_path,
+        "limit_search": limit_search, "fast_search": fast_search_path,
     }
     for f in paths.values():  # compile / warm up
         f(0)
