@@ -459,8 +459,8 @@ substeps) of one candidate, read the box pose. The physics limit is the same res
 | fast path (robosuite's OSC, compiled) | {fmt(f['fast_evals_per_s'])} | {fmt(f['fast_to_limit_ratio'], '.2f')} |
 | physics limit in a search env's world (only the rod, the box and the table collide) | {fmt(f['search_limit_evals_per_s'])} | {fmt(f['search_limit_to_limit_ratio'], '.2f')} |
 | fast path in a search env's world (what the search runs) | {fmt(f['search_fast_evals_per_s'])} | {fmt(f['search_fast_to_limit_ratio'], '.2f')} |
-| evaluator, 1 worker (batches of 32, with IK) | {fmt(f['one_worker_evals_per_s'])} | |
-| evaluator, 2 workers | {fmt(f['two_worker_evals_per_s'])} | speed-up {fmt(f['two_worker_speedup'], '.2f')}× |
+| evaluator in search envs' worlds, 1 worker (batches of 32, with IK) | {fmt(f['one_worker_evals_per_s'])} | |
+| evaluator in search envs' worlds, 2 workers | {fmt(f['two_worker_evals_per_s'])} | speed-up {fmt(f['two_worker_speedup'], '.2f')}× |
 
 ## Tag detection (real video, 640×480, {f['detector_fps'] and 200} frames)
 

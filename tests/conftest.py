@@ -40,6 +40,13 @@ def env(scene):
     return make_env(env_info(scene, box_at(scene)))
 
 
+def rod_box_contacts(env) -> int:
+    """How many contacts MuJoCo has between the rod and the box now."""
+    model, data = env.sim.model._model, env.sim.data._data
+    rod = model.geom("gripper0_right_rod_collision").id
+    return sum({data.contact[i].geom1, data.contact[i].geom2} == {rod, env.box_geom_id} for i in range(data.ncon))
+
+
 def rod_box_force(env) -> np.ndarray:
     """(3,) total contact force between the rod and the box, world frame, newtons."""
     model, data = env.sim.model._model, env.sim.data._data

@@ -20,7 +20,7 @@ from robosuite_push.env.cloning import PHYSICS_STATE, take_snapshot
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import CONTROL_FREQ, env_info, unwrap
 from robosuite_push.env.lean_step import LeanStepper
-from tests.conftest import box_at
+from tests.conftest import box_at, rod_box_contacts
 
 
 def integration_state(env) -> np.ndarray:
@@ -44,12 +44,6 @@ def controller_differences(a, b) -> list[str]:
             if not same:
                 differ.append(f"controller {k}: {name}")
     return differ
-
-
-def rod_box_contacts(env) -> int:
-    model, data = env.sim.model._model, env.sim.data._data
-    rod = model.geom("gripper0_right_rod_collision").id
-    return sum({data.contact[i].geom1, data.contact[i].geom2} == {rod, env.box_geom_id} for i in range(data.ncon))
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from robosuite_push.control.ik import (
 from robosuite_push.env.cloning import PHYSICS_STATE, restore_snapshot
 from robosuite_push.env.factory import env_info, make_env
 from robosuite_push.search.fast_step import FastStepper, measure, pushing_state
-from tests.conftest import box_at
+from tests.conftest import box_at, rod_box_contacts
 
 TOL = 1e-8
 
@@ -32,12 +32,6 @@ def full_state(env_or_stepper) -> np.ndarray:
     out = np.empty(mujoco.mj_stateSize(model, PHYSICS_STATE))
     mujoco.mj_getState(model, data, out, PHYSICS_STATE)
     return out
-
-
-def rod_box_contacts(env) -> int:
-    model, data = env.sim.model._model, env.sim.data._data
-    rod = model.geom("gripper0_right_rod_collision").id
-    return sum({data.contact[i].geom1, data.contact[i].geom2} == {rod, env.box_geom_id} for i in range(data.ncon))
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
-"""robosuite's ``env.step`` for the execution env: the same numbers, bit for bit, at a third of
-the cost.
+"""robosuite's ``env.step`` for the execution env: the same numbers, bit for bit, at ≈ 0.4 of its
+cost (``fast_step.measure``'s ``lean`` path, BENCHMARKS.md).
 
 robosuite's ``env.step`` at 20 Hz runs, at each of its 25 physics substeps, the composite
 controller, the robot's and the OSC's Python around a handful of numeric operations: name
