@@ -180,9 +180,13 @@ class VideoImitationPolicy:
         self._geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
         self.start_axis = config.push_axis or dominant_push_axis(self.target_poses)
         self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
-        # search envs: the nominal world, colliding only what a push touches (PushBox)
-        search_env = lambda: StateCloningWrapper(make_env(env_info, push_contacts_only=True))  # noqa: E731
-        self.evaluator = make_evaluator(search_env, config.workers, self._geometry, config.w_l, config.horizon, fast=config.fast, w_v=config.w_v)
+
+        def search_env():
+            # the nominal world, colliding only what a push touches (PushBox)
+            return StateCloningWrapper(make_env(env_info, push_contacts_only=True))
+
+        self.evaluator = make_evaluator(search_env, config.workers, self._geometry, config.w_l, config.horizon,
+                                        fast=config.fast, w_v=config.w_v)
         arm = unwrap(self.evaluator.env).robots[0].composite_controller.part_controllers["right"]
         self._lag = np.asarray(arm.kd[:3], dtype=float) / np.asarray(arm.kp[:3], dtype=float)  # s
         self.identifier = None
