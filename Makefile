@@ -22,6 +22,9 @@ $(STAMP): setup.py constraints.txt
 	@# numba compiles the search's and the vision's kernels at their first call (~11 s): now,
 	@# into its cache, so the first run is as fast as the next (robosuite_push/warmup.py).
 	$(PY) -m robosuite_push.warmup
+	@# the package's bytecode, once: with PYTHONDONTWRITEBYTECODE set (as on these machines) every
+	@# run would compile it again (≈ 0.1 s of each run's start).
+	$(PY) -m compileall -q robosuite_push > /dev/null
 	touch $(STAMP)
 
 demo: $(STAMP)
