@@ -57,12 +57,13 @@ def test_rule_refuses_values_that_would_chatter_or_mean_nothing(kwargs):
 
 
 def test_a_box_drifting_off_the_path_leaves_the_face_early(scene):
-    """A box pushed along +x at 5 cm/s (20 Hz) that has drifted 2 cm to the side: the default's
-    target 5 steps ahead (1.25 cm on) is 58° off the face's axis, so the rod changes face;
-    looked at 10 steps ahead (2.5 cm on) the same drift is 39° off and the face is kept until
-    the drift is 3.6 cm."""
+    """A box pushed along +x at 5 cm/s (20 Hz) that has drifted 1.5 cm to the side: the
+    default's target 3 steps ahead (0.75 cm on) is 63° off the face's axis, so the rod changes
+    face; looked at 5 steps ahead (1.25 cm on) the same drift is 50° off, at 10 (2.5 cm on) 31°.
+    The drift that makes a switch grows with the look-ahead: 1.1, 1.8 and 3.6 cm."""
     pose = box_at(scene, x=0.0, y=0.0)
-    path = lambda steps: pose[:2] + np.array([0.05 / 20 * steps, -0.02])  # the path 2 cm to the box's −y
-    assert RULE.lookahead == 5
+    path = lambda steps: pose[:2] + np.array([0.05 / 20 * steps, -0.015])  # the path 1.5 cm to the box's −y
+    assert RULE.lookahead == 3
     assert choose_face(pose, path(RULE.lookahead), 1, RULE) == -2
+    assert choose_face(pose, path(5), 1, FaceSwitching(lookahead=5)) == 1
     assert choose_face(pose, path(10), 1, FaceSwitching(lookahead=10)) == 1

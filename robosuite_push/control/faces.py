@@ -30,17 +30,20 @@ class FaceSwitching:
         lookahead: control steps ahead the path is looked at: the wanted motion is from the
             box to the target that many steps on. Short, so that a box drifting off the path
             tips the wanted motion out of the cone early: the angle grows as the lateral drift
-            over the path's length ahead (5 steps, not 10: the human demos' mean error 0.52
-            against 0.73 cm over seeds 0–2, none worse; README).
+            over the path's length ahead, so the drift that makes a switch is proportional to
+            the look-ahead (3 steps, not 5: README, "Face switching").
         min_distance: metres. Shorter wanted motions never cause a switch (the box is on
-            its target, or the path is at rest).
+            its target, or the path is at rest or slower than ``min_distance / lookahead``
+            per step: 6 mm in 3 steps, 4 cm/s at 20 Hz, as 1 cm in 5 steps was; 1 cm in 3
+            switched later on the L-turn's corner, which sets off from rest: 0.171 against
+            0.142 cm, seeds 0–2).
         keep_angle: radians. The current face is kept while the wanted motion is within this
             angle of its push axis. Above 45° (the most a box's best face can be off), so a
             switch never leads straight back: the hysteresis is ``keep_angle − 45°``.
     """
 
-    lookahead: int = 5
-    min_distance: float = 0.01
+    lookahead: int = 3
+    min_distance: float = 0.006
     keep_angle: float = np.deg2rad(55.0)
 
     def __post_init__(self) -> None:
