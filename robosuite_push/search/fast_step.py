@@ -61,9 +61,10 @@ end-effector velocity) only by :meth:`FastStepper.sync_controller` (``step(..., 
 ``restore(..., controller=True)``: code that reads it between steps needs them
 (``control.ik.press_offset``, so ``push_action``). So a search env stepped this way is restored
 from a snapshot before each candidate, and the execution env steps with robosuite's
-``env.step`` numbers exactly (:class:`~robosuite_push.env.lean_step.LeanStepper`). A closed-loop horizon (IK recomputed every step) is ``restore(snap, controller=True)``
-then ``step(push_action(env, ...), sync=True)`` per step; :meth:`FastStepper.rollout` is for
-actions known in advance. The stepper holds views of the env's MjData: rebuild it if ``env.sim``
+``env.step`` numbers exactly (:class:`~robosuite_push.env.lean_step.LeanStepper`). A closed-loop
+horizon (IK recomputed every step) is ``restore(snap, controller=True)`` then
+``step(push_action(env, ...), sync=True)`` per step; :meth:`FastStepper.rollout` is for actions
+known in advance. The stepper holds views of the env's MjData: rebuild it if ``env.sim``
 is replaced (a hard reset, ``reset_from_xml_string``). A MuJoCo *fatal* error (``mju_error``, not a
 warning) inside the compiled loop does not become a Python exception and may end the process;
 ``loop="python"`` raises it.
