@@ -66,8 +66,9 @@ class ImitationConfig:
         horizon: control steps each candidate is scored over (receding horizon; 1 = the report).
         steer_gain: rad/m. A pushed box corrects a sideways error only by turning first; with a
             gain ``k`` the orientation targets of the search are turned towards the path by
-            ``atan(k · lateral error)`` (0 = eq. 3 as the report has it). Metrics always use the
-            true targets.
+            ``atan(k · l)``, ``l`` the box's offset across the path's heading (the targets'
+            velocity; :func:`steer_targets`). 0 = eq. 3 as the report has it. Metrics always use
+            the true targets.
         w_v: seconds. Adds ``w_v ‖v − v*‖`` to each candidate's cost, ``v`` the box's simulated
             velocity and ``v*`` the targets' (central differences): a one-step search that sees
             only positions catches up too hard and overshoots — a pushed box cannot be braked.
@@ -128,20 +129,27 @@ def target_velocities(target_poses: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(np.asarray(target_poses, dtype=float)[:, :3], dt, axis=0)
 
 
-def steer_targets(box_pose: np.ndarray, targets: np.ndarray, gain: float) -> np.ndarray:
-    """Targets (H, 7) whose yaw is turned by ``atan(gain · l)`` towards the path, ``l`` the
-    box's signed lateral offset (m) from the first target, measured across its heading."""
-    if gain == 0.0:
+def steer_targets(box_pose: np.ndarray, targets: np.ndarray, velocity: np.ndarray, gain: float) -> np.ndarray:
+    """Targets (H, 7) whose yaw is turned by ``atan(gain · l)`` towards the path.
+
+    Args:
+        box_pose: (7,) the box now, world frame.
+        targets: (H, 7) the next targets, world frame.
+        velocity: (3,) the first target's velocity, m/s: the path's heading. A target at rest
+            (under 1 mm/s) has no heading, and its targets are returned as they are.
+        gain: rad/m; ``l`` is the box's signed offset (m) from the first target across the
+            heading, positive with the path to the box's left (the box then turns left).
+    """
+    speed = float(np.hypot(velocity[0], velocity[1]))
+    if gain == 0.0 or speed < 1e-3:
         return targets
     from scipy.spatial.transform import Rotation
 
-    rot = Rotation.from_quat(targets[:, [4, 5, 6, 3]])
-    heading = rot[0].apply([1.0, 0.0, 0.0])
-    left = np.array([-heading[1], heading[0], 0.0])
-    lateral = float((targets[0, :3] - box_pose[:3]) @ left)
+    left = np.array([-velocity[1], velocity[0]]) / speed
+    lateral = float((targets[0, :2] - box_pose[:2]) @ left)
     turn = Rotation.from_euler("z", np.arctan(gain * lateral))
     out = targets.copy()
-    out[:, [4, 5, 6, 3]] = (turn * rot).as_quat()
+    out[:, [4, 5, 6, 3]] = (turn * Rotation.from_quat(targets[:, [4, 5, 6, 3]])).as_quat()
     return out
 
 
@@ -409,7 +417,7 @@ class VideoImitationPolicy:
             if not method.searches:
                 best_push, best_action = pushes[0], push_action(self._env, pushes[0], self._geometry)
                 continue
-            aims = steer_targets(ctx.box_pose, targets, config.steer_gain)
+            aims = steer_targets(ctx.box_pose, targets, velocities[0], config.steer_gain)
             costs, actions, outcomes = self.evaluator.evaluate(snapshot, pushes, aims, velocities)
             costs += np.array([p.penalty for p in pushes])
             method.tell(pushes, costs)
