@@ -1,4 +1,5 @@
-"""Trajectory-tracking metrics, exactly as Table I of the report compares them.
+"""Trajectory-tracking metrics, exactly as Table I of the report compares them, and the split of
+the position error along and across the track.
 
 All functions take (T, 7) pose arrays ``[x, y, z, qw, qx, qy, qz]`` in metres, achieved and
 target at the same control steps, and are pure.
@@ -27,10 +28,33 @@ def yaw_errors(achieved: np.ndarray, target: np.ndarray) -> np.ndarray:
     return (yaw_a - yaw_t + np.pi) % (2 * np.pi) - np.pi
 
 
-def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float]:
-    """The figures a run reports, for people (cm and degrees) as the report gives them."""
+def track_errors(achieved: np.ndarray, target: np.ndarray, min_step_m: float = 5e-5) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) along-track and (T,) cross-track position errors in the table plane, metres.
+
+    The track's heading at step i is the direction of the targets' central difference there
+    (one-sided at the ends). Along-track is positive with the box ahead of its target,
+    cross-track positive with the box to the left of the track (counter-clockwise of the
+    heading). Where the target moves less than ``min_step_m`` a step (at 20 Hz, 1 mm/s by
+    default) the track has no heading, and both are NaN.
+    """
+    step = np.gradient(np.asarray(target, dtype=float)[:, :2], axis=0) if len(target) > 1 else np.zeros((len(target), 2))
+    length = np.linalg.norm(step, axis=1)
+    moving = length >= min_step_m
+    heading = np.divide(step, length[:, None], out=np.zeros_like(step), where=moving[:, None])
+    d = achieved[:, :2] - target[:, :2]
+    along = np.where(moving, np.sum(d * heading, axis=1), np.nan)
+    cross = np.where(moving, heading[:, 0] * d[:, 1] - heading[:, 1] * d[:, 0], np.nan)
+    return along, cross
+
+
+def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float | None]:
+    """The figures a run reports, for people (cm and degrees) as the report gives them, and
+    the position error split along and across the track (:func:`track_errors`: means of the
+    absolute values over the steps whose target moves; ``None`` if none does)."""
     pos = position_errors(achieved, target)
     yaw = np.abs(yaw_errors(achieved, target))
+    along, cross = track_errors(achieved, target)
+    moving = ~np.isnan(along)
     return {
         "mean_position_error_cm": float(100 * pos.mean()),
         "mean_quaternion_difference": float(quaternion_differences(achieved, target).mean()),
@@ -38,6 +62,8 @@ def summary(achieved: np.ndarray, target: np.ndarray) -> dict[str, float]:
         "max_yaw_error_deg": float(np.degrees(yaw.max())),
         "final_position_error_cm": float(100 * pos[-1]),
         "max_position_error_cm": float(100 * pos.max()),
+        "mean_along_track_error_cm": float(100 * np.abs(along[moving]).mean()) if moving.any() else None,
+        "mean_cross_track_error_cm": float(100 * np.abs(cross[moving]).mean()) if moving.any() else None,
     }
 
 

@@ -42,3 +42,29 @@ def test_pose_cost_is_eq3():
     cand = poses(np.array([[0.03, 0.04]]), np.array([np.deg2rad(10.0)]))
     expected = 0.05 + 7.0 * (1 - np.cos(np.deg2rad(5.0)))
     assert abs(pose_cost(cand, target, w_l=7.0)[0] - expected) < 1e-12
+
+
+def test_track_errors_split_the_offset_along_and_across_the_motion():
+    """A track along +y that then rests: an offset to +x is across it (to the right, negative),
+    an offset along +y is ahead; resting steps have no heading."""
+    from robosuite_push.metrics import track_errors
+
+    y = np.concatenate([np.linspace(0.0, 0.1, 11), np.full(4, 0.1)])
+    target = poses(np.column_stack([0 * y, y]), 0 * y)
+    right = poses(np.column_stack([0 * y + 0.004, y]), 0 * y)
+    ahead = poses(np.column_stack([0 * y, y + 0.003]), 0 * y)
+
+    along, cross = track_errors(right, target)
+    moving = ~np.isnan(along)
+    assert moving[:11].all() and not moving[12:].any()  # step 11, the first at rest, still has half a step of motion in its central difference
+    np.testing.assert_allclose(cross[:11], -0.004, atol=1e-12)
+    np.testing.assert_allclose(along[:11], 0.0, atol=1e-12)
+    along, cross = track_errors(ahead, target)
+    np.testing.assert_allclose(along[:11], 0.003, atol=1e-12)
+    np.testing.assert_allclose(cross[:11], 0.0, atol=1e-12)
+
+    s = summary(right, target)
+    assert abs(s["mean_cross_track_error_cm"] - 0.4) < 1e-9 and abs(s["mean_along_track_error_cm"]) < 1e-9
+    resting = poses(np.zeros((5, 2)), np.zeros(5))
+    s = summary(resting + 0.0, resting)
+    assert s["mean_cross_track_error_cm"] is None and s["mean_along_track_error_cm"] is None
