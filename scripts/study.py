@@ -33,6 +33,16 @@ from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP, ArgumentParser, posit
 FAULT_FILE = "fault.json"
 
 
+def _track_split(ms: list[dict]) -> tuple[float, float] | None:
+    """Mean along- and cross-track error (cm) over the runs that report both (metrics.json
+    from before they were recorded has neither); ``None`` if none does."""
+    import numpy as np
+
+    split = [(m["mean_along_track_error_cm"], m["mean_cross_track_error_cm"]) for m in ms
+             if m.get("mean_along_track_error_cm") is not None and m.get("mean_cross_track_error_cm") is not None]
+    return tuple(float(x) for x in np.mean(split, axis=0)) if split else None
+
+
 def main() -> int:
     parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
@@ -139,17 +149,19 @@ def main() -> int:
                 continue
         rows[key].append(json.loads((folder / "metrics.json").read_text()))
 
-    lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | mean yaw error (°) "
-             "| mean quat. diff. | final error (cm) | pre-push, max (mm) | infeasible steps | wall time (s) | faulted |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | along / across track (cm) "
+             "| mean yaw error (°) | mean quat. diff. | final error (cm) | pre-push, max (mm) | infeasible steps "
+             "| wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
         faulted = faults.get((demo, method, samples), 0)
         if not ms:
-            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | {faulted} |")
+            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | | {faulted} |")
             table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
             continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
+        track = _track_split(ms)
         yaw = np.array([m["mean_yaw_error_deg"] for m in ms])
         quat = np.array([m["mean_quaternion_difference"] for m in ms])
         final = np.array([m["final_position_error_cm"] for m in ms])
@@ -161,7 +173,7 @@ def main() -> int:
         shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
         evals = "—" if method == "baseline" else "/".join(str(n) for n in sorted({m["samples"] for m in ms}))
         lines.append(f"| {demo} | {shown} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
+                     f"| {'—' if track is None else '{:.3f} / {:.3f}'.format(*track)} | {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
                      f"| {infeasible:.1f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
@@ -169,7 +181,9 @@ def main() -> int:
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
                       "per_seed_position_error_cm": pos.tolist(), "faulted": faulted,
                       "methods_run": ran, "pre_push_displacement_mm_max": pre_push,
-                      "infeasible_steps_mean": infeasible})
+                      "infeasible_steps_mean": infeasible,
+                      "mean_along_track_error_cm": None if track is None else track[0],
+                      "mean_cross_track_error_cm": None if track is None else track[1]})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
     text = "\n".join(lines) + f"\n\n(`{command}`)\n"
     (out / f"{args.name}.md").write_text(text)
