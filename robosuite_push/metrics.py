@@ -28,7 +28,8 @@ def yaw_errors(achieved: np.ndarray, target: np.ndarray) -> np.ndarray:
     return (yaw_a - yaw_t + np.pi) % (2 * np.pi) - np.pi
 
 
-def track_errors(achieved: np.ndarray, target: np.ndarray, min_step_m: float = 5e-5) -> tuple[np.ndarray, np.ndarray]:
+def track_errors(achieved: np.ndarray, target: np.ndarray,
+                 min_step_m: float = 5e-5) -> tuple[np.ndarray, np.ndarray]:
     """(T,) along-track and (T,) cross-track position errors in the table plane, metres.
 
     The track's heading at step i is the direction of the targets' central difference there
@@ -37,7 +38,8 @@ def track_errors(achieved: np.ndarray, target: np.ndarray, min_step_m: float = 5
     heading). Where the target moves less than ``min_step_m`` a step (at 20 Hz, 1 mm/s by
     default) the track has no heading, and both are NaN.
     """
-    step = np.gradient(np.asarray(target, dtype=float)[:, :2], axis=0) if len(target) > 1 else np.zeros((len(target), 2))
+    xy = np.asarray(target, dtype=float)[:, :2]
+    step = np.gradient(xy, axis=0) if len(xy) > 1 else np.zeros_like(xy)  # one pose has no heading
     length = np.linalg.norm(step, axis=1)
     moving = length >= min_step_m
     heading = np.divide(step, length[:, None], out=np.zeros_like(step), where=moving[:, None])

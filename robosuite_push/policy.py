@@ -140,8 +140,10 @@ def steer_targets(box_pose: np.ndarray, targets: np.ndarray, velocity: np.ndarra
         gain: rad/m; ``l`` is the box's signed offset (m) from the first target across the
             heading, positive with the path to the box's left (the box then turns left).
     """
+    if gain == 0.0:
+        return targets
     speed = float(np.hypot(velocity[0], velocity[1]))
-    if gain == 0.0 or speed < 1e-3:
+    if speed < 1e-3:
         return targets
     from scipy.spatial.transform import Rotation
 

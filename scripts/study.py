@@ -172,8 +172,9 @@ def main() -> int:
         ran = sorted({m["method"] for m in ms})  # what "auto" chose
         shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
         evals = "—" if method == "baseline" else "/".join(str(n) for n in sorted({m["samples"] for m in ms}))
+        split = "—" if track is None else "{:.3f} / {:.3f}".format(*track)
         lines.append(f"| {demo} | {shown} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
-                     f"| {'—' if track is None else '{:.3f} / {:.3f}'.format(*track)} | {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
+                     f"| {split} | {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
                      f"| {infeasible:.1f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),

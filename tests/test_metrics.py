@@ -56,7 +56,8 @@ def test_track_errors_split_the_offset_along_and_across_the_motion():
 
     along, cross = track_errors(right, target)
     moving = ~np.isnan(along)
-    assert moving[:11].all() and not moving[12:].any()  # step 11, the first at rest, still has half a step of motion in its central difference
+    # step 11, the first at rest, still has half a step of motion in its central difference
+    assert moving[:11].all() and not moving[12:].any()
     np.testing.assert_allclose(cross[:11], -0.004, atol=1e-12)
     np.testing.assert_allclose(along[:11], 0.0, atol=1e-12)
     along, cross = track_errors(ahead, target)
@@ -66,5 +67,5 @@ def test_track_errors_split_the_offset_along_and_across_the_motion():
     s = summary(right, target)
     assert abs(s["mean_cross_track_error_cm"] - 0.4) < 1e-9 and abs(s["mean_along_track_error_cm"]) < 1e-9
     resting = poses(np.zeros((5, 2)), np.zeros(5))
-    s = summary(resting + 0.0, resting)
+    s = summary(resting, resting)
     assert s["mean_cross_track_error_cm"] is None and s["mean_along_track_error_cm"] is None

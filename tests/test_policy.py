@@ -82,16 +82,12 @@ def test_what_the_policy_refuses():
         VideoImitationPolicy(demo.target_poses, PaperSearch(samples=2))
 
 
-def _yaw(quat_wxyz: np.ndarray) -> float:
-    w, _, _, z = quat_wxyz
-    return float(2.0 * np.arctan2(z, w))
-
-
 @pytest.mark.parametrize("yaw", [0.0, 0.7])
 def test_steering_turns_towards_the_path_across_its_heading(yaw):
     """The offset that steers is the one across the path's motion, whatever way the box faces:
     a box pushed along its own y axis (the real straight push) is steered by a sideways offset,
     not by lagging behind."""
+    from robosuite_push.metrics import yaw_errors
     from robosuite_push.policy import steer_targets
 
     target = np.array([[0.0, 0.0, 0.8, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]])
@@ -100,15 +96,15 @@ def test_steering_turns_towards_the_path_across_its_heading(yaw):
 
     right_of_path = np.array([0.005, 0.0, 0.8, 1.0, 0.0, 0.0, 0.0])  # 5 mm to +x: the path is on its left
     turned = steer_targets(right_of_path, target, along_y, gain)
-    assert _yaw(turned[0, 3:]) - yaw == pytest.approx(np.arctan(gain * 0.005), abs=1e-12)
+    assert yaw_errors(turned, target)[0] == pytest.approx(np.arctan(gain * 0.005), abs=1e-12)
     assert np.array_equal(turned[0, :3], target[0, :3])
 
     left_of_path = right_of_path * np.array([-1, 1, 1, 1, 1, 1, 1])
-    assert _yaw(steer_targets(left_of_path, target, along_y, gain)[0, 3:]) - yaw == pytest.approx(
-        -np.arctan(gain * 0.005), abs=1e-12)
+    turned = steer_targets(left_of_path, target, along_y, gain)
+    assert yaw_errors(turned, target)[0] == pytest.approx(-np.arctan(gain * 0.005), abs=1e-12)
 
     behind = np.array([0.0, -0.005, 0.8, 1.0, 0.0, 0.0, 0.0])  # lagging 5 mm along the path
-    assert _yaw(steer_targets(behind, target, along_y, gain)[0, 3:]) == pytest.approx(yaw, abs=1e-12)
+    assert yaw_errors(steer_targets(behind, target, along_y, gain), target)[0] == pytest.approx(0.0, abs=1e-12)
 
     assert steer_targets(right_of_path, target, np.zeros(3), gain) is target  # a resting target has no heading
     assert steer_targets(right_of_path, target, along_y, 0.0) is target
