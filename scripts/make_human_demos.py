@@ -3,6 +3,10 @@
 videos with camera noise, and take each through the video → demo stage.
 
     python scripts/make_human_demos.py [--out-dir demos/human] [--only NAME ...] [--force]
+    python scripts/make_human_demos.py --random 1 2 3 --out-dir out/heldout
+
+``--random`` renders pushes drawn from the same class instead (``random_push``, held-out checks:
+nothing in the project was tuned on them), ``random_SEED.hdf5`` each.
 
 Writes, per push, NAME.hdf5 (the demo, with the true motion and a description in its
 attributes), NAME.mp4 (the video) and NAME_camera.json; prints the extraction's errors.
@@ -22,14 +26,18 @@ from robosuite_push.cli import ArgumentParser, run  # noqa: E402
 
 
 def main() -> int:
-    from robosuite_push.demo.scripted import HUMAN_PUSHES
+    from robosuite_push.demo.scripted import HUMAN_PUSHES, random_push
 
     names = [p.name for p in HUMAN_PUSHES]
     parser = ArgumentParser(prog="make_human_demos.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out-dir", default=str(ROOT / "demos" / "human"), help="folder to write to (demos/human/)")
     parser.add_argument("--only", nargs="+", choices=names, metavar="NAME", help=f"only these ({', '.join(names)})")
+    parser.add_argument("--random", nargs="+", type=int, metavar="SEED",
+                        help="render these draws of random_push instead (random_SEED.hdf5; held-out checks)")
     parser.add_argument("--force", action="store_true", help="overwrite existing files")
     args = parser.parse_args()
+    if args.random and args.only:
+        parser.error("--random and --only exclude each other")
 
     from robosuite_push.demo.scripted import make_scripted_demo
     from robosuite_push.errors import InputError
@@ -37,7 +45,8 @@ def main() -> int:
     folder = Path(args.out_dir)
     if not folder.is_dir():
         raise InputError(f"{folder}: {'not a folder' if folder.exists() else 'folder does not exist'}")
-    for push in HUMAN_PUSHES:
+    pushes = [random_push(seed) for seed in args.random] if args.random else HUMAN_PUSHES
+    for push in pushes:
         if args.only and push.name not in args.only:
             continue
         result = make_scripted_demo(folder / f"{push.name}.hdf5", push, overwrite=args.force)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from robosuite_push.demo.io import read_demo
-from robosuite_push.demo.scripted import (HUMAN_PUSHES, REAL_BOX, Arc, Move, ScriptedPush, _profile, make_scripted_demo,
-                                          path_at, script_poses, travelled)
+from robosuite_push.demo.scripted import (HUMAN_PUSHES, RANDOM_RANGES, REAL_BOX, Arc, Move, ScriptedPush, _profile,
+                                          make_scripted_demo, path_at, random_push, script_poses, travelled)
 from tests.conftest import ROOT
 
 HUMAN = ROOT / "demos" / "human"
@@ -112,3 +112,27 @@ def test_the_script_renders_the_shipped_demo(tmp_path):
     assert made.target_poses.shape == shipped.target_poses.shape
     np.testing.assert_allclose(made.target_poses[:, :3], shipped.target_poses[:, :3], rtol=0, atol=2e-4)  # m
     np.testing.assert_allclose(made.target_poses[:, 3:], shipped.target_poses[:, 3:], rtol=0, atol=2e-3)  # ≈ 0.2°
+
+
+def test_random_pushes_are_drawn_from_the_shipped_class_and_repeat_by_seed():
+    """Held-out draws: the same push for the same seed, other pushes for other seeds, each
+    inside the ranges of the shipped set (its turns, radii, face offsets, speeds)."""
+    r = RANDOM_RANGES
+    pushes = [random_push(seed) for seed in range(40)]
+    assert random_push(3) == pushes[3] and len({p.arcs for p in pushes}) == 40
+    for seed, p in enumerate(pushes):
+        assert p.name == f"random_{seed}" and p.box in ("real", "small")
+        length = sum(a.length_m for a in p.arcs)
+        assert length <= r["max_length_m"] + 1e-9
+        moving = [m for m in p.moves if m.distance_m > 0]
+        assert len(moving) == 1 and r["speed_m_s"][0] - 1e-3 <= moving[0].distance_m / moving[0].duration_s
+        assert moving[0].distance_m / moving[0].duration_s <= r["speed_m_s"][1] + 1e-3
+        assert abs(p.face_offset_deg) <= r["face_offset_deg"][1]
+        for turn, radius in _turns(p):
+            assert r["turn_deg"][0] * 0.5 - 0.1 <= abs(turn) <= r["turn_deg"][1] + 0.1
+            assert radius <= r["radius_m"][1] + 1e-9
+    # the class holds both boxes, both profiles, single turns and S-bends, either way round
+    assert {p.box for p in pushes} == {"real", "small"}
+    assert {m.profile for p in pushes for m in p.moves if m.distance_m} == {"smooth", "abrupt"}
+    assert {len(_turns(p)) for p in pushes} == {1, 2}
+    assert {np.sign(_turns(p)[0][0]) for p in pushes} == {-1.0, 1.0}

@@ -495,3 +495,52 @@ HUMAN_PUSHES: tuple[ScriptedPush, ...] = (
           "its path turn 42° left, the pushed face 16° off the direction of travel; the real box, about 6.5 cm/s.",
           "real", (Arc(0.26, 42),), 2.2, 4.0, face_offset_deg=16.0, seed=10),
 )
+
+
+# --------------------------------------------------------------------------- held-out draws
+
+
+#: The class :func:`random_push` draws from: ranges of the shipped pushes (metres, degrees,
+#: m/s, seconds), so a draw is a push like theirs that nothing was tuned on.
+RANDOM_RANGES = {
+    "rest_s": (0.0, 2.0),
+    "lead_m": (0.0, 0.06),
+    "radius_m": (0.25, 0.6),
+    "turn_deg": (20.0, 60.0),
+    "box_turn_fraction": (0.7, 1.0),
+    "face_offset_deg": (-15.0, 15.0),
+    "speed_m_s": (0.04, 0.09),
+    "azimuth_deg": (-130.0, -50.0),
+    "max_length_m": 0.35,
+}
+
+
+def random_push(seed: int) -> ScriptedPush:
+    """A push drawn from the class of :data:`HUMAN_PUSHES` (:data:`RANDOM_RANGES`), for held-out
+    checks: a rest, an optional straight lead-in, then one turn or an S of two (the second
+    turning back by up to as much), the box turning with its path or up to 30 % less, the
+    pushed face up to 15° off the motion, 4–9 cm/s, smooth (3 in 4) or abrupt, either box, a
+    camera from anywhere across the table. The same ``seed`` gives the same push
+    (``random_SEED``)."""
+    r, rng = RANDOM_RANGES, np.random.default_rng([seed, 7])
+    u = lambda key: float(rng.uniform(*r[key]))  # noqa: E731
+    arcs = [Arc(round(u("lead_m"), 3))] if rng.random() < 0.5 else []
+    sign = float(rng.choice((-1.0, 1.0)))
+    pieces = [sign * u("turn_deg")]
+    if rng.random() < 0.3:  # an S: turns back by up to as much
+        pieces.append(-pieces[0] * float(rng.uniform(0.5, 1.0)))
+    for turn in pieces:
+        arcs.append(_arc(u("radius_m"), round(turn, 1), round(turn * u("box_turn_fraction"), 1)))
+    length = _length(*arcs)
+    if length > r["max_length_m"]:  # shrink the radii: the path must fit the camera's view
+        arcs = [Arc(a.length_m * r["max_length_m"] / length, a.turn_deg, a.box_turn_deg) for a in arcs]
+        length = r["max_length_m"]
+    rest, speed = round(u("rest_s"), 1), u("speed_m_s")
+    profile = "abrupt" if rng.random() < 0.25 else "smooth"
+    face, azimuth = round(u("face_offset_deg"), 1), round(u("azimuth_deg"), 1)
+    turns = " then ".join(f"{abs(t):.0f}° {'left' if t > 0 else 'right'}" for t in pieces)
+    description = (f"Drawn by random_push({seed}): rests {rest:.1f} s, then {100 * length:.0f} cm turning {turns}, "
+                   f"the pushed face {abs(face):.0f}° off the motion; the {'real' if seed % 2 else 'small'} box, about "
+                   f"{100 * speed:.0f} cm/s, {profile}.")
+    return _push(f"random_{seed}", description, "real" if seed % 2 else "small", tuple(arcs), rest,
+                 round(length / speed, 2), profile=profile, azimuth_deg=azimuth, face_offset_deg=face, seed=seed)
