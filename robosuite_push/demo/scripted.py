@@ -519,9 +519,9 @@ def random_push(seed: int) -> ScriptedPush:
     """A push drawn from the class of :data:`HUMAN_PUSHES` (:data:`RANDOM_RANGES`), for held-out
     checks: a rest, an optional straight lead-in, then one turn or an S of two (the second
     turning back by up to as much), the box turning with its path or up to 30 % less, the
-    pushed face up to 15° off the motion, 4–9 cm/s, smooth (3 in 4) or abrupt, either box, a
-    camera from anywhere across the table. The same ``seed`` gives the same push
-    (``random_SEED``)."""
+    pushed face up to 15° off the motion, 4–9 cm/s, smooth (3 in 4) or abrupt, the real box for
+    an odd seed and the small one for an even, a camera from anywhere across the table. The
+    same ``seed`` gives the same push (``random_SEED``)."""
     r, rng = RANDOM_RANGES, np.random.default_rng([seed, 7])
     u = lambda key: float(rng.uniform(*r[key]))  # noqa: E731
     arcs = [Arc(round(u("lead_m"), 3))] if rng.random() < 0.5 else []
@@ -532,15 +532,16 @@ def random_push(seed: int) -> ScriptedPush:
     for turn in pieces:
         arcs.append(_arc(u("radius_m"), round(turn, 1), round(turn * u("box_turn_fraction"), 1)))
     length = _length(*arcs)
-    if length > r["max_length_m"]:  # shrink the radii: the path must fit the camera's view
+    if length > r["max_length_m"]:  # shrink the path (its turns kept): it must fit the camera's view
         arcs = [Arc(a.length_m * r["max_length_m"] / length, a.turn_deg, a.box_turn_deg) for a in arcs]
         length = r["max_length_m"]
+    box = "real" if seed % 2 else "small"
     rest, speed = round(u("rest_s"), 1), u("speed_m_s")
     profile = "abrupt" if rng.random() < 0.25 else "smooth"
     face, azimuth = round(u("face_offset_deg"), 1), round(u("azimuth_deg"), 1)
     turns = " then ".join(f"{abs(t):.0f}° {'left' if t > 0 else 'right'}" for t in pieces)
     description = (f"Drawn by random_push({seed}): rests {rest:.1f} s, then {100 * length:.0f} cm turning {turns}, "
-                   f"the pushed face {abs(face):.0f}° off the motion; the {'real' if seed % 2 else 'small'} box, about "
+                   f"the pushed face {abs(face):.0f}° off the motion; the {box} box, about "
                    f"{100 * speed:.0f} cm/s, {profile}.")
-    return _push(f"random_{seed}", description, "real" if seed % 2 else "small", tuple(arcs), rest,
+    return _push(f"random_{seed}", description, box, tuple(arcs), rest,
                  round(length / speed, 2), profile=profile, azimuth_deg=azimuth, face_offset_deg=face, seed=seed)
