@@ -3,10 +3,11 @@
 videos with camera noise, and take each through the video → demo stage.
 
     python scripts/make_human_demos.py [--out-dir demos/human] [--only NAME ...] [--force]
-    python scripts/make_human_demos.py --random 1 2 3 --out-dir out/heldout
+    python scripts/make_human_demos.py --random 1 2 3 [--out-dir out/heldout]
 
 ``--random`` renders pushes drawn from the same class instead (``random_push``, held-out checks:
-nothing in the project was tuned on them), ``random_SEED.hdf5`` each.
+nothing in the project was tuned on them), ``random_SEED.hdf5`` each, into ``out/heldout/``
+(made if missing) unless ``--out-dir`` says otherwise.
 
 Writes, per push, NAME.hdf5 (the demo, with the true motion and a description in its
 attributes), NAME.mp4 (the video) and NAME_camera.json; prints the extraction's errors.
@@ -30,7 +31,8 @@ def main() -> int:
 
     names = [p.name for p in HUMAN_PUSHES]
     parser = ArgumentParser(prog="make_human_demos.py", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out-dir", default=str(ROOT / "demos" / "human"), help="folder to write to (demos/human/)")
+    parser.add_argument("--out-dir",
+                        help="folder to write to (demos/human/; with --random, out/heldout/, made if missing)")
     parser.add_argument("--only", nargs="+", choices=names, metavar="NAME", help=f"only these ({', '.join(names)})")
     parser.add_argument("--random", nargs="+", type=int, metavar="SEED",
                         help="render these draws of random_push instead (random_SEED.hdf5; held-out checks)")
@@ -42,7 +44,10 @@ def main() -> int:
     from robosuite_push.demo.scripted import make_scripted_demo
     from robosuite_push.errors import InputError
 
-    folder = Path(args.out_dir)
+    folder = Path(args.out_dir or ROOT / "demos" / "human")
+    if args.random and args.out_dir is None:
+        folder = ROOT / "out" / "heldout"
+        folder.mkdir(parents=True, exist_ok=True)
     if not folder.is_dir():
         raise InputError(f"{folder}: {'not a folder' if folder.exists() else 'folder does not exist'}")
     pushes = [random_push(seed) for seed in args.random] if args.random else HUMAN_PUSHES

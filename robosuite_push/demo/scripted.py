@@ -500,8 +500,9 @@ HUMAN_PUSHES: tuple[ScriptedPush, ...] = (
 # --------------------------------------------------------------------------- held-out draws
 
 
-#: The class :func:`random_push` draws from: ranges of the shipped pushes (metres, degrees,
-#: m/s, seconds), so a draw is a push like theirs that nothing was tuned on.
+#: The class :func:`random_push` draws from (metres, degrees, m/s, seconds): inside the ranges
+#: of :data:`HUMAN_PUSHES`, without their extremes (a face 30° off, a 90° turn at 0.2 m, 3 and
+#: 14 cm/s), so a draw is a push like theirs that nothing was tuned on.
 RANDOM_RANGES = {
     "rest_s": (0.0, 2.0),
     "lead_m": (0.0, 0.06),
@@ -516,7 +517,7 @@ RANDOM_RANGES = {
 
 
 def random_push(seed: int) -> ScriptedPush:
-    """A push drawn from the class of :data:`HUMAN_PUSHES` (:data:`RANDOM_RANGES`), for held-out
+    """A push drawn from within the class of :data:`HUMAN_PUSHES` (:data:`RANDOM_RANGES`), for held-out
     checks: a rest, an optional straight lead-in, then one turn or an S of two (the second
     turning back by up to as much), the box turning with its path or up to 30 % less, the
     pushed face up to 15° off the motion, 4–9 cm/s, smooth (3 in 4) or abrupt, the real box for
