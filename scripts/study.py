@@ -151,13 +151,13 @@ def main() -> int:
 
     lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | along / across track (cm) "
              "| mean yaw error (°) | mean quat. diff. | final error (cm) | pre-push, max (mm) | infeasible steps "
-             "| wall time (s) | faulted |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| face switches | wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
         faulted = faults.get((demo, method, samples), 0)
         if not ms:
-            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | | {faulted} |")
+            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | | | {faulted} |")
             table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
             continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
@@ -169,20 +169,21 @@ def main() -> int:
         horizon = ms[0].get("settings", {}).get("horizon", 1)
         pre_push = max(m.get("pre_push_displacement_mm", np.nan) for m in ms)
         infeasible = np.mean([m.get("infeasible_steps", np.nan) for m in ms])
+        switches = np.mean([m.get("face_switches", np.nan) for m in ms])  # re-contacts on another face
         ran = sorted({m["method"] for m in ms})  # what "auto" chose
         shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
         evals = "—" if method == "baseline" else "/".join(str(n) for n in sorted({m["samples"] for m in ms}))
         split = "—" if track is None else "{:.3f} / {:.3f}".format(*track)
         lines.append(f"| {demo} | {shown} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
                      f"| {split} | {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
-                     f"| {infeasible:.1f} | {wall.mean():.1f} | {faulted} |")
+                     f"| {infeasible:.1f} | {switches:.1f} | {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
                       "per_seed_position_error_cm": pos.tolist(), "faulted": faulted,
                       "methods_run": ran, "pre_push_displacement_mm_max": pre_push,
-                      "infeasible_steps_mean": infeasible,
+                      "infeasible_steps_mean": infeasible, "face_switches_mean": switches,
                       "mean_along_track_error_cm": None if track is None else track[0],
                       "mean_cross_track_error_cm": None if track is None else track[1]})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
