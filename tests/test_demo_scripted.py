@@ -10,7 +10,8 @@ import pytest
 
 from robosuite_push.demo.io import read_demo
 from robosuite_push.demo.scripted import (HUMAN_PUSHES, RANDOM_RANGES, REAL_BOX, Arc, Move, ScriptedPush, _profile,
-                                          make_scripted_demo, path_at, random_push, script_poses, travelled)
+                                          make_scripted_demo, mirrored, path_at, random_push, script_poses,
+                                          travelled)
 from tests.conftest import ROOT
 
 HUMAN = ROOT / "demos" / "human"
@@ -136,3 +137,19 @@ def test_random_pushes_are_drawn_from_the_shipped_class_and_repeat_by_seed():
     assert {m.profile for p in pushes for m in p.moves if m.distance_m} == {"smooth", "abrupt"}
     assert {len(_turns(p)) for p in pushes} == {1, 2}
     assert {np.sign(_turns(p)[0][0]) for p in pushes} == {-1.0, 1.0}
+
+
+@pytest.mark.parametrize("seed", [5, 11])  # one turn, and an S
+def test_a_mirrored_push_is_the_same_motion_reflected_across_its_starting_line(seed):
+    push = random_push(seed)
+    mirror = mirrored(push)
+    assert mirror.name == f"random_{seed}_mirror" and (mirror.box, mirror.moves, mirror.seed) == (push.box, push.moves,
+                                                                                                     push.seed)
+    s = np.linspace(0.0, sum(a.length_m for a in push.arcs), 200)
+    (pose, heading), (reflected, mirror_heading) = (path_at(p.arcs, s, math.radians(p.face_offset_deg))
+                                                    for p in (push, mirror))
+    np.testing.assert_allclose(reflected, pose * [1.0, -1.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(mirror_heading, -heading, atol=1e-12)
+    assert np.ptp(pose[:, 1]) > 0.02  # it turns: the reflection is not trivially the same path
+    again = mirrored(mirror)
+    assert (again.arcs, again.face_offset_deg) == (push.arcs, push.face_offset_deg)

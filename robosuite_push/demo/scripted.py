@@ -34,7 +34,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -546,3 +546,16 @@ def random_push(seed: int) -> ScriptedPush:
                    f"{100 * speed:.0f} cm/s, {profile}.")
     return _push(f"random_{seed}", description, box, tuple(arcs), rest,
                  round(length / speed, 2), profile=profile, azimuth_deg=azimuth, face_offset_deg=face, seed=seed)
+
+
+def mirrored(push: ScriptedPush) -> ScriptedPush:
+    """The mirror image of ``push`` across its starting line: every turn of the path and of the
+    box, and the face's offset, the other way (``NAME_mirror``; timing, box, camera and noise
+    unchanged). A held-out check of the robot's handedness: the arm is not mirror-symmetric, the
+    motion asked of the box is."""
+    arcs = tuple(replace(a, turn_deg=-a.turn_deg,
+                         box_turn_deg=None if a.box_turn_deg is None else -a.box_turn_deg)
+                 for a in push.arcs)
+    return replace(push, name=f"{push.name}_mirror", arcs=arcs, face_offset_deg=-push.face_offset_deg,
+                   description=f"The mirror image (left and right swapped) of: {push.description}")
+
