@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from robosuite_push.demo.io import read_demo
-from robosuite_push.demo.scripted import (HUMAN_PUSHES, RANDOM_RANGES, REAL_BOX, Arc, Move, ScriptedPush, _profile,
-                                          make_scripted_demo, mirrored, path_at, random_push, script_poses,
-                                          travelled)
+from robosuite_push.demo.scripted import (BOXES, HUMAN_PUSHES, RANDOM_RANGES, REAL_BOX, Arc, Move, ScriptedPush,
+                                          _profile, make_scripted_demo, mirrored, path_at, random_push, script_poses,
+                                          travelled, with_box)
 from tests.conftest import ROOT
 
 HUMAN = ROOT / "demos" / "human"
@@ -153,3 +153,11 @@ def test_a_mirrored_push_is_the_same_motion_reflected_across_its_starting_line(s
     assert np.ptp(pose[:, 1]) > 0.02  # it turns: the reflection is not trivially the same path
     again = mirrored(mirror)
     assert (again.arcs, again.face_offset_deg) == (push.arcs, push.face_offset_deg)
+
+
+def test_a_push_with_the_other_box_keeps_its_path_and_timing():
+    push = random_push(5)  # odd: the real box
+    small = with_box(push, "small")
+    assert push.box == "real" and small.name == "random_5_small" and small.scene == BOXES["small"]
+    assert (small.arcs, small.moves, small.face_offset_deg, small.camera, small.seed) == (
+        push.arcs, push.moves, push.face_offset_deg, push.camera, push.seed)

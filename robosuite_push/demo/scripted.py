@@ -559,3 +559,11 @@ def mirrored(push: ScriptedPush) -> ScriptedPush:
     return replace(push, name=f"{push.name}_mirror", arcs=arcs, face_offset_deg=-push.face_offset_deg,
                    description=f"The mirror image (left and right swapped) of: {push.description}")
 
+
+def with_box(push: ScriptedPush, box: str) -> ScriptedPush:
+    """``push`` with the box ``box`` (a key of :data:`BOXES`) instead of its own (``NAME_BOX``; the
+    path, timing, camera and noise unchanged): the box's part in a push's difficulty apart from
+    its path's."""
+    return replace(push, name=f"{push.name}_{box}", box=box,
+                   description=f"With the {box} box: {push.description}")
+
