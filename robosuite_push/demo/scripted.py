@@ -566,4 +566,3 @@ def with_box(push: ScriptedPush, box: str) -> ScriptedPush:
     its path's."""
     return replace(push, name=f"{push.name}_{box}", box=box,
                    description=f"With the {box} box: {push.description}")
-
