@@ -54,11 +54,13 @@ def main() -> int:
     from robosuite_push.demo.scripted import make_scripted_demo
     from robosuite_push.errors import InputError
 
-    folder = Path(args.out_dir or ROOT / "demos" / "human")
-    if args.random and args.out_dir is None:
-        # each variant apart, so that a glob of one folder takes in no other's draws
+    if args.out_dir:
+        folder = Path(args.out_dir)
+    elif args.random:  # each variant in a folder of its own: a glob of one takes in no other's draws
         folder = ROOT / "out" / "_".join(["heldout"] + ["mirror"] * args.mirror + [args.box] * bool(args.box))
         folder.mkdir(parents=True, exist_ok=True)
+    else:
+        folder = ROOT / "demos" / "human"
     if not folder.is_dir():
         raise InputError(f"{folder}: {'not a folder' if folder.exists() else 'folder does not exist'}")
     pushes = [random_push(seed) for seed in args.random] if args.random else HUMAN_PUSHES

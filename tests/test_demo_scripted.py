@@ -143,8 +143,8 @@ def test_random_pushes_are_drawn_from_the_shipped_class_and_repeat_by_seed():
 def test_a_mirrored_push_is_the_same_motion_reflected_across_its_starting_line(seed):
     push = random_push(seed)
     mirror = mirrored(push)
-    assert mirror.name == f"random_{seed}_mirror" and (mirror.box, mirror.moves, mirror.seed) == (push.box, push.moves,
-                                                                                                     push.seed)
+    assert mirror.name == f"random_{seed}_mirror"
+    assert (mirror.box, mirror.moves, mirror.seed) == (push.box, push.moves, push.seed)
     s = np.linspace(0.0, sum(a.length_m for a in push.arcs), 200)
     (pose, heading), (reflected, mirror_heading) = (path_at(p.arcs, s, math.radians(p.face_offset_deg))
                                                     for p in (push, mirror))
