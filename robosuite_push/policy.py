@@ -231,7 +231,7 @@ class VideoImitationPolicy:
         demo = with_pusher_friction(demo, settings.pusher_friction)
         method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
                              demo.target_poses)
-        return cls(demo, method, settings.imitation_config())
+        return cls(demo, method, settings.imitation_config(method.name))
 
     @property
     def done(self) -> bool:

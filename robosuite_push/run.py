@@ -36,6 +36,15 @@ OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
 #: HDF5 (:mod:`robosuite_push.outputs.checkpoint`), never pickle.
 CHECKPOINT = "checkpoint.h5"
 
+#: How many control steps ahead the face switch looks, by search method (``--switch-lookahead``
+#: sets one for all). The ride-sequence planner, which ``auto`` takes for pushes that turn,
+#: switches at the first few millimetres of drift, before the box runs wide of a turn; the
+#: others (``auto`` takes ``paper`` for pushes that hardly turn) at 3, where an early switch is
+#: a disturbance: the real straight push is at 0.278 cm looking 3 steps ahead and 0.300 looking
+#: 1 (README, "Why the switch looks 1 step ahead").
+SWITCH_LOOKAHEAD = {"mpc": 1}
+OTHER_SWITCH_LOOKAHEAD = 3
+
 
 @dataclass(frozen=True)
 class JobSettings:
@@ -58,6 +67,9 @@ class JobSettings:
         identify: fit the box's mass and friction online.
         switch_faces: re-contact another face when the path leaves the pushed one's reach (the
             baseline beside a run never does).
+        switch_lookahead: control steps ahead the path is looked at for that
+            (:meth:`~robosuite_push.control.faces.FaceSwitching.looking`); ``None``: by the
+            method, :data:`SWITCH_LOOKAHEAD`.
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -75,6 +87,7 @@ class JobSettings:
     force_cost: float = 1e-5
     identify: bool = False
     switch_faces: bool = True
+    switch_lookahead: int | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -84,8 +97,8 @@ class JobSettings:
             raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHOD_NAMES)})")
         if self.samples is not None and self.samples < 1:
             raise InputError(f"--samples: must be at least 1, got {self.samples}")
-        if self.horizon < 1 or self.workers < 1:
-            raise InputError("--horizon and --workers must be at least 1")
+        if self.horizon < 1 or self.workers < 1 or (self.switch_lookahead is not None and self.switch_lookahead < 1):
+            raise InputError("--horizon, --workers and --switch-lookahead must be at least 1")
         for option, value in (("--w-v", self.w_v), ("--force-cost", self.force_cost)):
             if not value >= 0.0:  # also NaN
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
@@ -93,11 +106,15 @@ class JobSettings:
             raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
 
-    def imitation_config(self) -> ImitationConfig:
+    def imitation_config(self, method: str) -> ImitationConfig:
+        """The run's configuration for the search method ``method`` (``auto`` resolved)."""
+        lookahead = self.switch_lookahead
+        if lookahead is None:
+            lookahead = SWITCH_LOOKAHEAD.get(method, OTHER_SWITCH_LOOKAHEAD)
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
-                               face_switching=FaceSwitching() if self.switch_faces else None)
+                               face_switching=FaceSwitching.looking(lookahead) if self.switch_faces else None)
 
 
 def check_output(out: Path, force: bool) -> None:
@@ -166,9 +183,9 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
-    config = settings.imitation_config()
     method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
                          demo.target_poses)
+    config = settings.imitation_config(method.name)
     # The run's execution env, built here so that the reach check reads its start poses instead
     # of building a world of its own.
     execution = make_execution_env(demo.env_info, config.gap, config.seed)

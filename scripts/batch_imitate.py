@@ -46,6 +46,8 @@ def main() -> int:
     settings.add_argument("--identify", action="store_true", default=None, help="fit mass and friction online")
     settings.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=None,
                           help="re-contact other faces (on)")
+    settings.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
+                          help="control steps ahead the face switch looks (1 with mpc, 3 with the others)")
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                           help="the rod's sliding friction against the box (the box's own)")
     settings.add_argument("--workers", type=positive_int, default=None,
@@ -68,7 +70,7 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "pusher_friction", "workers", "gap", "baseline")
+              "switch_lookahead", "pusher_friction", "workers", "gap", "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

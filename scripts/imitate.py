@@ -79,6 +79,8 @@ def main() -> int:
     parser.add_argument("--identify", action="store_true", help="fit the box's mass and friction online")
     parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
                         help="back off and re-contact another face when the path leaves the pushed one's reach (on)")
+    parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
+                        help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help="the rod's sliding friction against the box, e.g. 0.1 for a PTFE tip "
                              "(default: the box's own, 0.5 nominal)")
@@ -116,6 +118,7 @@ def main() -> int:
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
+                           switch_lookahead=args.switch_lookahead,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     source = Path(args.from_video or args.demo or DEFAULT_DEMO)
     out = Path(args.out) if args.out else ROOT / "out" / f"{source.stem}_{args.method}_s{args.seed}"

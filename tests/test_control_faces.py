@@ -57,13 +57,24 @@ def test_rule_refuses_values_that_would_chatter_or_mean_nothing(kwargs):
 
 
 def test_a_box_drifting_off_the_path_leaves_the_face_early(scene):
-    """A box pushed along +x at 5 cm/s (20 Hz) that has drifted 1.5 cm to the side: the
-    default's target 3 steps ahead (0.75 cm on) is 63° off the face's axis, so the rod changes
-    face; looked at 5 steps ahead (1.25 cm on) the same drift is 50° off, at 10 (2.5 cm on) 31°.
-    The drift that makes a switch grows with the look-ahead: 1.1, 1.8 and 3.6 cm."""
+    """A box pushed along +x at 5 cm/s (20 Hz) that has drifted 5 mm to the side: the
+    default's next target (2.5 mm on) is 63° off the face's axis, so the rod changes face;
+    looked at 3 steps ahead (7.5 mm on) the same drift is 34° off, at 5 (1.25 cm on) 22°.
+    The drift that makes a switch grows with the look-ahead: 0.36, 1.1 and 1.8 cm."""
     pose = box_at(scene, x=0.0, y=0.0)
-    path = lambda steps: pose[:2] + np.array([0.05 / 20 * steps, -0.015])  # the path 1.5 cm to the box's −y
-    assert RULE.lookahead == 3
+    path = lambda steps: pose[:2] + np.array([0.05 / 20 * steps, -0.005])  # the path 5 mm to the box's −y
+    assert RULE.lookahead == 1
     assert choose_face(pose, path(RULE.lookahead), 1, RULE) == -2
-    assert choose_face(pose, path(5), 1, FaceSwitching(lookahead=5)) == 1
-    assert choose_face(pose, path(10), 1, FaceSwitching(lookahead=10)) == 1
+    assert choose_face(pose, path(3), 1, FaceSwitching(lookahead=3, min_distance=0.006)) == 1
+    assert choose_face(pose, path(5), 1, FaceSwitching(lookahead=5, min_distance=0.01)) == 1
+    for steps, drift in ((1, 0.0036), (3, 0.0107), (5, 0.0179)):  # the drift at the cone's edge
+        rule = FaceSwitching(lookahead=steps)
+        assert choose_face(pose, pose[:2] + [0.05 / 20 * steps, -1.01 * drift], 1, rule) == -2
+        assert choose_face(pose, pose[:2] + [0.05 / 20 * steps, -0.99 * drift], 1, rule) == 1
+
+
+def test_looking_keeps_the_gate_at_4_cm_per_s():
+    """``looking(steps)``: the default at 1 step, the rule before it (6 mm in 3 steps) at 3."""
+    assert FaceSwitching.looking(1) == RULE == FaceSwitching(lookahead=1, min_distance=0.002)
+    assert FaceSwitching.looking(3) == FaceSwitching(lookahead=3, min_distance=0.006)
+    assert FaceSwitching.looking(5).min_distance / 5 * 20 == pytest.approx(0.04)  # m/s at 20 Hz

@@ -21,6 +21,9 @@ from robosuite_push.control.ik import push_direction
 #: The four pushable faces of a box standing on the table.
 PUSH_AXES = (1, -1, 2, -2)
 
+#: The distance gate of :class:`FaceSwitching` per step looked ahead, metres: 4 cm/s at 20 Hz.
+MIN_STEP = 0.002
+
 
 @dataclass(frozen=True)
 class FaceSwitching:
@@ -28,23 +31,31 @@ class FaceSwitching:
 
     Attributes:
         lookahead: control steps ahead the path is looked at: the wanted motion is from the
-            box to the target that many steps on. Short, so that a box drifting off the path
-            tips the wanted motion out of the cone early: the angle grows as the lateral drift
-            over the path's length ahead, so the drift that makes a switch is proportional to
-            the look-ahead (3 steps, not 5: README, "Face switching").
+            box to the target that many steps on. A box drifting off the path tips the wanted
+            motion out of the cone once the drift passes the path's length ahead times
+            ``tan(keep_angle)``, so the drift that makes a switch is proportional to the
+            look-ahead (3.6 mm at 1 step for a box at 5 cm/s, 1.1 cm at 3). A run takes 1 with
+            the ride-sequence planner and 3 with the other methods
+            (:data:`robosuite_push.run.SWITCH_LOOKAHEAD`; README, "Why the switch looks 1 step
+            ahead"); the dataclass's default is the planner's.
         min_distance: metres. Shorter wanted motions never cause a switch (the box is on
             its target, or the path is at rest or slower than ``min_distance / lookahead``
-            per step: 6 mm in 3 steps, 4 cm/s at 20 Hz, as 1 cm in 5 steps was; 1 cm in 3
-            switched later on the L-turn's corner, which sets off from rest: 0.171 against
-            0.142 cm, seeds 0–2).
+            per step: 2 mm in 1 step, 4 cm/s at 20 Hz, as 6 mm in 3 steps and 1 cm in 5 were;
+            1 cm in 3 switched later on the L-turn's corner, which sets off from rest).
         keep_angle: radians. The current face is kept while the wanted motion is within this
             angle of its push axis. Above 45° (the most a box's best face can be off), so a
             switch never leads straight back: the hysteresis is ``keep_angle − 45°``.
     """
 
-    lookahead: int = 3
-    min_distance: float = 0.006
+    lookahead: int = 1
+    min_distance: float = MIN_STEP
     keep_angle: float = np.deg2rad(55.0)
+
+    @classmethod
+    def looking(cls, steps: int) -> FaceSwitching:
+        """The rule looking ``steps`` control steps ahead, its distance gate at the same speed
+        (``MIN_STEP`` per step); ``looking(1)`` is the default, ``looking(3)`` the rule before it."""
+        return cls(lookahead=steps, min_distance=MIN_STEP * steps)
 
     def __post_init__(self) -> None:
         if self.lookahead < 1 or not self.min_distance >= 0.0 or not np.pi / 4 < self.keep_angle < np.pi:
