@@ -41,6 +41,17 @@ def test_the_readme_example_runs(monkeypatch):
     assert env.target_distance() < 0.01  # the box, 20 % heavier than the search thinks, within 1 cm
 
 
+@pytest.mark.parametrize("demo, method, steps", [("arc90.hdf5", "mpc", 1), ("default.hdf5", "paper", 3)])
+def test_from_settings_looks_ahead_by_the_method_auto_takes(demo, method, steps):
+    """``auto`` resolved first: the ride-sequence planner on a turn switches looking 1 step ahead,
+    ``paper`` on the straight default demo 3 (``robosuite_push.run.SWITCH_LOOKAHEAD``)."""
+    policy = VideoImitationPolicy.from_settings(ROOT / "demos" / demo)
+    try:
+        assert policy.method.name == method and policy.config.face_switching.lookahead == steps
+    finally:
+        policy.close()
+
+
 @pytest.mark.parametrize("identification", [None, IdentificationConfig(window=4, every=4, generations=2)],
                          ids=["search", "search-and-identification"])
 def test_a_plain_loop_makes_imitates_run(identification):
