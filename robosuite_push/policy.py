@@ -229,8 +229,7 @@ class VideoImitationPolicy:
         if not isinstance(demo, Demo):
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
-        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
-                             demo.target_poses)
+        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
         return cls(demo, method, settings.imitation_config(method.name))
 
     @property

@@ -37,11 +37,11 @@ OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
 CHECKPOINT = "checkpoint.h5"
 
 #: How many control steps ahead the face switch looks, by search method (``--switch-lookahead``
-#: sets one for all). The ride-sequence planner, which ``auto`` takes for pushes that turn,
-#: switches at the first few millimetres of drift, before the box runs wide of a turn; the
-#: others (``auto`` takes ``paper`` for pushes that hardly turn) at 3, where an early switch is
-#: a disturbance: the real straight push is at 0.278 cm looking 3 steps ahead and 0.300 looking
-#: 1 (README, "Why the switch looks 1 step ahead").
+#: sets one for all). The ride-sequence planner (``auto``, the default) switches at the first few
+#: millimetres of drift, before the box runs wide of a turn or of a straight path: a push on a
+#: side face is how it corrects a sideways error. The others look 3 steps ahead, where an early
+#: switch is a disturbance to them: ``paper`` on the real straight push is at 0.278 cm looking 3
+#: steps ahead and 0.300 looking 1 (README, "Why the switch looks 1 step ahead").
 SWITCH_LOOKAHEAD = {"mpc": 1}
 OTHER_SWITCH_LOOKAHEAD = 3
 
@@ -51,8 +51,8 @@ class JobSettings:
     """Everything that decides a job's result besides the demo.
 
     Attributes:
-        method: ``auto`` (the default: ``paper`` for a push that hardly turns, else ``mpc``,
-            :func:`~robosuite_push.search.methods.auto_method`), ``mpc`` (ride sequences,
+        method: ``auto`` (the default, :data:`~robosuite_push.search.methods.AUTO_METHOD`:
+            ``mpc`` on every push), ``mpc`` (ride sequences,
             :mod:`robosuite_push.search.mpc`), ``plan`` (the one-ride planner,
             :mod:`robosuite_push.search.planner`), ``paper``, ``cem``, ``cma`` or ``baseline``.
         samples: candidate evaluations per step (``None``: the method's own,
@@ -183,8 +183,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
-    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
-                         demo.target_poses)
+    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
     config = settings.imitation_config(method.name)
     # The run's execution env, built here so that the reach check reads its start poses instead
     # of building a world of its own.

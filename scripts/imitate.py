@@ -2,7 +2,7 @@
 """Imitate a demo's box trajectory with the Panda: search in a cloned env, execute in a
 dynamics-randomized one, step by step.
 
-    python scripts/imitate.py                      # the shipped default demo, --method paper
+    python scripts/imitate.py                      # the shipped default demo, the default method
     python scripts/imitate.py --demo D.hdf5 --method baseline --seed 3 --out out/run
     python scripts/imitate.py --from-video V.mp4 --camera C.json [--scene S.json] [--layout L.json]
 
@@ -62,9 +62,8 @@ def main() -> int:
     parser.add_argument("--from-video", metavar="VIDEO",
                         help="make the demo from this video first (needs --camera; see video_to_demo.py)")
     parser.add_argument("--method", default="auto", choices=METHOD_NAMES,
-                        help="auto (default: paper for a push that turns less than 10 deg, else mpc), mpc (ride "
-                             "sequences planned 10 steps ahead), plan (the one-ride planner), paper (the report's "
-                             "random search), cem, cma, baseline")
+                        help="auto (default: mpc), mpc (ride sequences planned 3 steps ahead), plan (the "
+                             "one-ride planner), paper (the report's random search), cem, cma, baseline")
     parser.add_argument("--samples", type=positive_int, default=None,
                         help=f"candidates per step ({SAMPLES_HELP})")
     parser.add_argument("--horizon", type=positive_int, default=1,

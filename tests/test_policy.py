@@ -15,6 +15,7 @@ from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import make_env
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.policy import VideoImitationPolicy
+from robosuite_push.run import JobSettings
 from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.search.methods import PaperSearch
 from tests.conftest import DEFAULT_DEMO, ROOT
@@ -41,13 +42,15 @@ def test_the_readme_example_runs(monkeypatch):
     assert env.target_distance() < 0.01  # the box, 20 % heavier than the search thinks, within 1 cm
 
 
-@pytest.mark.parametrize("demo, method, steps", [("arc90.hdf5", "mpc", 1), ("default.hdf5", "paper", 3)])
+@pytest.mark.parametrize("demo, method, steps", [("arc90.hdf5", "auto", 1), ("default.hdf5", "auto", 1),
+                                                 ("default.hdf5", "paper", 3)])
 def test_from_settings_looks_ahead_by_the_method_auto_takes(demo, method, steps):
-    """``auto`` resolved first: the ride-sequence planner on a turn switches looking 1 step ahead,
-    ``paper`` on the straight default demo 3 (``robosuite_push.run.SWITCH_LOOKAHEAD``)."""
-    policy = VideoImitationPolicy.from_settings(ROOT / "demos" / demo)
+    """``auto`` resolved first: the ride-sequence planner, on a turn and on the straight default
+    demo, switches looking 1 step ahead, ``paper`` 3 (``robosuite_push.run.SWITCH_LOOKAHEAD``)."""
+    policy = VideoImitationPolicy.from_settings(ROOT / "demos" / demo, JobSettings(method=method))
     try:
-        assert policy.method.name == method and policy.config.face_switching.lookahead == steps
+        assert policy.method.name == ("mpc" if method == "auto" else method)
+        assert policy.config.face_switching.lookahead == steps
     finally:
         policy.close()
 

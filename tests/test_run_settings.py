@@ -10,7 +10,7 @@ from robosuite_push.run import JobSettings
 
 
 def test_the_face_switch_looks_ahead_by_the_method():
-    """1 step with mpc (what auto takes for turning pushes), 3 with the others, unless given."""
+    """1 step with mpc (what auto, the default, takes), 3 with the others, unless given."""
     assert JobSettings().imitation_config("mpc").face_switching == FaceSwitching.looking(1) == FaceSwitching()
     for method in ("paper", "cem", "cma", "plan"):
         assert JobSettings().imitation_config(method).face_switching == FaceSwitching.looking(3)

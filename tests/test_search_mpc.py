@@ -12,7 +12,7 @@ from robosuite_push.env.factory import CONTROL_FREQ, make_env
 from robosuite_push.imitation import imitate, load_checkpoint
 from robosuite_push.policy import ImitationConfig, target_velocities
 from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
-from robosuite_push.search.methods import StepContext, auto_method
+from robosuite_push.search.methods import StepContext, make_method
 from robosuite_push.search.mpc import RideMPC
 from robosuite_push.search.planner import PushPlanner
 from tests.conftest import ROOT, approach
@@ -87,9 +87,9 @@ def test_mpc_follows_a_turn_and_counts_its_simulations():
     assert np.all(np.isnan(result.forces[pushed]))  # rides command positions, not forces
 
 
-def test_a_turning_demo_gets_the_sequence_planner():
-    assert auto_method(read_demo(ARC).target_poses) == "mpc"
-    assert auto_method(read_demo(ROOT / "demos" / "default.hdf5").target_poses) == "paper"
+def test_auto_is_the_sequence_planner_at_its_defaults():
+    assert make_method("auto") == make_method("mpc") == RideMPC()
+    assert make_method("auto", samples=16) == RideMPC(samples=16)
 
 
 def test_bad_settings_are_refused():

@@ -24,7 +24,6 @@ from typing import Callable, ClassVar, Protocol
 import numpy as np
 
 from robosuite_push.control.ik import Push
-from robosuite_push.control.ride import planar
 from robosuite_push.search.planner import PushPlanner
 from robosuite_push.search.mpc import RideMPC
 
@@ -347,32 +346,23 @@ METHODS = {"mpc": RideMPC, "plan": PushPlanner, "paper": PaperSearch, "cem": CEM
 DEFAULT_SAMPLES = {"mpc": RideMPC().samples, "plan": PushPlanner().samples, "paper": 32, "cem": 100, "cma": 100,
                    "baseline": 1}
 
-#: ``auto`` pushes a demo whose target turns less than this over the whole run (degrees) with the
-#: report's search (``paper``), any other with the ride-sequence planner (``mpc``).
-AUTO_TURN_DEG = 10.0
-
-
-def auto_method(target_poses: np.ndarray) -> str:
-    """``"paper"`` for a demo (T, 7) whose target turns less than :data:`AUTO_TURN_DEG`, else
-    ``"mpc"``. On a push that hardly turns the report's force search holds the box's sideways
-    position best; rides hold the yaw, which only a turning push needs."""
-    yaw = np.unwrap(planar(target_poses)[:, 2])
-    return "paper" if np.degrees(np.ptp(yaw)) < AUTO_TURN_DEG else "mpc"
+#: What ``auto``, the default method, runs: the ride-sequence planner, on every push. (Until
+#: d96dc1a ``auto`` took the report's search, ``paper``, for a push whose box turned less than
+#: 10°; with the planner looking 3 steps ahead it is better on those too: README, "One planner
+#: for every push".) ``auto`` stays the default's name so that commands and job files written
+#: for it keep meaning "the default".
+AUTO_METHOD = "mpc"
 
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
-                pusher_friction: float | None = None, target_poses: np.ndarray | None = None) -> Method:
+                pusher_friction: float | None = None) -> Method:
     """A method by its ``--method`` name, with ``samples`` evaluations per step (default:
     :data:`DEFAULT_SAMPLES`) and ``force_cost`` (m/N) added to each candidate's cost (force
     pushes only). ``pusher_friction``: the rod's friction
     against the box if it is set (see ``PushBox``); CEM's and CMA-ES's push angle then stays
     inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``.
-    ``"auto"`` is :func:`auto_method` of ``target_poses`` (T, 7)."""
-    if name == "auto":
-        if target_poses is None:
-            raise ValueError("make_method('auto') needs the demo's target poses")
-        name = auto_method(target_poses)
-    cls = METHODS[name]
+    ``"auto"`` is :data:`AUTO_METHOD`."""
+    cls = METHODS[AUTO_METHOD if name == "auto" else name]
     if cls is ConstantPush:
         return cls()
     if cls is RideMPC:  # samples: sequences per step, over at most its two rounds

@@ -1,12 +1,12 @@
-"""Receding-horizon sampling over ride sequences: the push planner that looks half a second ahead.
+"""Receding-horizon sampling over ride sequences: the push planner that looks 3 steps ahead.
 
 The ride planner (:mod:`robosuite_push.search.planner`) chooses one ride — a contact offset, a
 press depth and a slant held for three steps — by trying a grid of them. A box pushed on one
 face corrects a sideways error only by a manoeuvre: turn a little towards the path, slide back,
-straighten up. Three steps do not show its gain and a held ride cannot make it. Here each
-candidate is a *sequence* of rides, one ``[offset, depth, lateral]`` per step of a ``horizon`` of
-ten, and the search is the cross-entropy method with a warm start (as MuJoCo MPC's samplers and
-MPPI, Williams et al. 2017):
+straighten up; and a held ride cannot make it. Here each candidate is a *sequence* of rides,
+one ``[offset, depth, lateral]`` per step of a ``horizon`` of three (0.15 s), and the search is
+the cross-entropy method with a warm start (as MuJoCo MPC's samplers and MPPI, Williams et al.
+2017):
 
 1. the sequence planned last step, shifted by one (its last step repeated), is the mean;
 2. ``samples / iterations`` sequences are drawn about it, with time-correlated Gaussian noise (a
@@ -21,6 +21,13 @@ MPPI, Williams et al. 2017):
 The simulations are the search env's (nominal mass and friction), so what is planned is what
 the arm and the box do, compliance and sideslip included; the execution env then differs by
 the gap.
+
+Why three steps, when the manoeuvre takes longer: since the face switch looks 1 step ahead
+(:data:`robosuite_push.run.SWITCH_LOOKAHEAD`), a few millimetres of sideways error are
+corrected by a push on a side face, not by the manoeuvre. A long sequence then mostly plans what
+a switch will cut short, and 32 samples cover 3 steps' 9 numbers better than 10 steps' 30. On
+the dev draws (README, "One planner for every push") the mean error was 0.311 cm at 1 step, 0.250
+at 2, 0.263 at 3, 0.265 at 4, 0.297 at 6 and 0.330 at 10; three is the middle of the flat part.
 
 Units: metres, seconds, radians.
 """
@@ -56,7 +63,7 @@ class RideMPC:
         start_depth: the press of a fresh plan (a new face), metres.
     """
 
-    horizon: int = 10
+    horizon: int = 3
     samples: int = 32
     iterations: int = 2
     elites: int = 4
