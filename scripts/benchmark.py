@@ -31,8 +31,10 @@ sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import ArgumentParser, run  # noqa: E402
 from robosuite_push.search.methods import DEFAULT_SAMPLES  # noqa: E402
+from robosuite_push.search.mpc import RideMPC  # noqa: E402
 
 PAPER_SAMPLES = DEFAULT_SAMPLES["paper"]
+MPC_SAMPLES, MPC_HORIZON = RideMPC().samples, RideMPC().horizon
 
 REAL = ROOT.parent / "shared" / "data" / "real_straight"
 
@@ -214,7 +216,7 @@ def detector_throughput(repeats: int) -> dict:
 
 #: The runs :func:`imitate_wall_time` times: ``scripts/imitate.py`` and these options.
 IMITATE_RUNS = {"default": [], "identify": ["--identify"],
-                "curve": ["--demo", "demos/human/like_real_curve.hdf5"]}  # auto → the ride-sequence planner
+                "curve": ["--demo", "demos/human/like_real_curve.hdf5"]}
 CURVE_DEMO = ROOT / "demos" / "human" / "like_real_curve.hdf5"
 
 
@@ -476,7 +478,7 @@ Timed by `detector_throughput` in `scripts/benchmark.py` on the decoded frames o
 
 ## End to end
 
-`{imitate_command([])}` (the default demo, default settings: `auto`, which picks `paper` with {PAPER_SAMPLES} candidates per step on this straight push)
+`{imitate_command([])}` (the default demo, default settings: `auto`, the ride-sequence planner `mpc`, {MPC_SAMPLES} sequences of {MPC_HORIZON} steps per step)
 and `{imitate_command(['--identify'])}`, each timed as a whole command, the two interleaved
 {imitate.get('repeats', '?')} times: medians (the ratio is the median of the pairs' ratios). {on}
 
