@@ -229,7 +229,8 @@ class VideoImitationPolicy:
         if not isinstance(demo, Demo):
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
-        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+        method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
+                             settings.mpc_horizon)
         return cls(demo, method, settings.imitation_config(method.name))
 
     @property

@@ -59,7 +59,9 @@ class JobSettings:
             :data:`~robosuite_push.search.methods.DEFAULT_SAMPLES`).
         seed: seeds the execution env's dynamics and the search.
         gap: ``default``, ``strong`` or ``none``.
-        horizon: control steps each candidate is scored over.
+        horizon: control steps each candidate of ``paper``, ``cem`` and ``cma`` is scored over.
+        mpc_horizon: control steps each of ``mpc``'s ride sequences spans (``None``: its own, 3,
+            :class:`~robosuite_push.search.mpc.RideMPC`; 10 was the default until d96dc1a).
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
@@ -81,6 +83,7 @@ class JobSettings:
     seed: int = 0
     gap: str = "default"
     horizon: int = 1
+    mpc_horizon: int | None = None
     steer_gain: float = 0.0
     w_l: float = 100.0
     w_v: float = 0.05
@@ -97,8 +100,10 @@ class JobSettings:
             raise InputError(f"--method: unknown method {self.method!r} (one of {', '.join(METHOD_NAMES)})")
         if self.samples is not None and self.samples < 1:
             raise InputError(f"--samples: must be at least 1, got {self.samples}")
-        if self.horizon < 1 or self.workers < 1 or (self.switch_lookahead is not None and self.switch_lookahead < 1):
-            raise InputError("--horizon, --workers and --switch-lookahead must be at least 1")
+        for option, value in (("--horizon", self.horizon), ("--workers", self.workers),
+                              ("--switch-lookahead", self.switch_lookahead), ("--mpc-horizon", self.mpc_horizon)):
+            if value is not None and value < 1:
+                raise InputError(f"{option}: must be at least 1, got {value}")
         for option, value in (("--w-v", self.w_v), ("--force-cost", self.force_cost)):
             if not value >= 0.0:  # also NaN
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
@@ -183,7 +188,8 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
-    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction)
+    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
+                         settings.mpc_horizon)
     config = settings.imitation_config(method.name)
     # The run's execution env, built here so that the reach check reads its start poses instead
     # of building a world of its own.

@@ -7,6 +7,8 @@ import pytest
 from robosuite_push.control.faces import FaceSwitching
 from robosuite_push.errors import InputError
 from robosuite_push.run import JobSettings
+from robosuite_push.search.methods import make_method
+from robosuite_push.search.mpc import RideMPC
 
 
 def test_the_face_switch_looks_ahead_by_the_method():
@@ -23,3 +25,17 @@ def test_the_face_switch_looks_ahead_by_the_method():
 def test_a_look_ahead_below_one_step_is_refused(steps):
     with pytest.raises(InputError, match="--switch-lookahead"):
         JobSettings(switch_lookahead=steps)
+
+
+@pytest.mark.parametrize("option", ["switch_lookahead", "mpc_horizon", "horizon", "workers"])
+def test_a_step_count_below_one_is_refused_by_name(option):
+    with pytest.raises(InputError, match=f"--{option.replace('_', '-')}: must be at least 1, got 0"):
+        JobSettings(**{option: 0})
+
+
+def test_the_mpc_horizon_reaches_the_planner_only():
+    """``--mpc-horizon 10`` is the planner of d96dc1a; the other methods have no such setting."""
+    assert make_method("auto", mpc_horizon=10) == RideMPC(horizon=10)
+    assert make_method("mpc", 16, mpc_horizon=5) == RideMPC(samples=16, horizon=5)
+    assert make_method("mpc").horizon == RideMPC().horizon == 3
+    assert make_method("paper", mpc_horizon=5) == make_method("paper")
