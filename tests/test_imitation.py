@@ -42,7 +42,7 @@ def test_result_replays_exactly(default_run):
     out, _, runs = default_run
     result = read_demo(out / "result.hdf5")
     assert result.attrs["kind"] == "imitation"
-    np.testing.assert_array_equal(result.states, runs["paper"].states)
+    np.testing.assert_array_equal(result.states, runs["mpc"].states)  # auto: the ride-sequence planner
     errors = replay_actions(result)
     assert errors.max() <= 1e-6
     assert {"push/f", "push/contact", "push/normal", "achieved/poses", "errors/position_m"} <= set(result.datasets)
