@@ -25,9 +25,10 @@ the gap.
 Why three steps, when the manoeuvre takes longer: since the face switch looks 1 step ahead
 (:data:`robosuite_push.run.SWITCH_LOOKAHEAD`), a few millimetres of sideways error are
 corrected by a push on a side face, not by the manoeuvre. A long sequence then mostly plans what
-a switch will cut short, and 32 samples cover 3 steps' 9 numbers better than 10 steps' 30. On
-the dev draws (README, "One planner for every push") the mean error was 0.311 cm at 1 step, 0.250
-at 2, 0.263 at 3, 0.265 at 4, 0.297 at 6 and 0.330 at 10; three is the middle of the flat part.
+a switch will cut short, and (plausibly) 32 samples cover 3 steps' 9 numbers better than 10
+steps' 30. On the dev draws (README, "One planner for every push") the mean error was 0.311 cm
+at 1 step, 0.250 at 2, 0.263 at 3, 0.265 at 4, 0.297 at 6 and 0.330 at 10; three is the middle
+of the flat part.
 
 Units: metres, seconds, radians.
 """
