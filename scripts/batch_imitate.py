@@ -34,7 +34,7 @@ def main() -> int:
     jobs = parser.add_argument_group("jobs: a job file, or the cross product of --demo, --method and --seed")
     jobs.add_argument("--jobs", metavar="FILE", help="JSON or YAML job file (see docs/batch.md)")
     jobs.add_argument("--demo", nargs="+", default=None, help="demo files (demos/default.hdf5)")
-    jobs.add_argument("--method", nargs="+", default=None, choices=METHOD_NAMES, help="search methods (auto)")
+    jobs.add_argument("--method", nargs="+", default=None, choices=METHOD_NAMES, help="search methods (paper; a job file's job without one gets auto)")
     jobs.add_argument("--seed", nargs="+", type=int, default=None, help="seeds (0)")
     settings = parser.add_argument_group("settings of every job (a job file's own settings take precedence)")
     settings.add_argument("--samples", type=positive_int, default=None, help=f"candidate evaluations per step ({SAMPLES_HELP})")
