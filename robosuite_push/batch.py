@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from robosuite_push.errors import InputError
-from robosuite_push.run import OUTPUT_FILES, JobSettings
+from robosuite_push.run import OUTPUT_FILES, JobSettings, stale_result
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -393,7 +393,9 @@ def plan(jobs: Sequence[Job], out: str | Path, force: bool = False) -> tuple[lis
     """Split ``jobs`` into (to run, finished); with ``force`` every job is to run.
 
     Raises:
-        InputError: a finished folder holds a result of other settings (without ``force``).
+        InputError: a finished folder holds a result of other settings, or one this code would
+            search differently for the same settings (:func:`~robosuite_push.run.stale_result`;
+            without ``force``).
     """
     out = Path(out)
     if force:
@@ -402,9 +404,11 @@ def plan(jobs: Sequence[Job], out: str | Path, force: bool = False) -> tuple[lis
     for job in jobs:
         folder = out / job.folder
         if is_finished(folder):
-            why = _settings_mismatch(folder, job.settings)
+            what, why = "other settings", _settings_mismatch(folder, job.settings)
+            if why is None:  # the same settings, but a default changed since
+                what, why = "another search configuration", stale_result(folder, job.settings)
             if why is not None:
-                raise InputError(f"{folder}: holds a finished result of other settings ({why}); "
+                raise InputError(f"{folder}: holds a finished result of {what} ({why}); "
                                  f"use --force to redo it, or another --out")
             finished.append(job)
         else:

@@ -29,7 +29,7 @@ from robosuite_push.outputs.result import result_demo
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.search.identification import IdentificationConfig
 from robosuite_push.cli import METHOD_NAMES
-from robosuite_push.search.methods import ConstantPush, make_method
+from robosuite_push.search.methods import ConstantPush, Method, make_method
 
 OUTPUT_FILES = ("result.hdf5", "metrics.json", "trajectory.png")
 #: Progress of a running job, in its folder (removed when the outputs are written): plain data in
@@ -111,6 +111,11 @@ class JobSettings:
             raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
 
+    def search(self) -> tuple[Method, ImitationConfig]:
+        """The run's search method (``auto`` resolved) and its configuration."""
+        method = make_method(self.method, self.samples, self.force_cost, self.pusher_friction, self.mpc_horizon)
+        return method, self.imitation_config(method.name)
+
     def imitation_config(self, method: str) -> ImitationConfig:
         """The run's configuration for the search method ``method`` (``auto`` resolved)."""
         lookahead = self.switch_lookahead
@@ -120,6 +125,62 @@ class JobSettings:
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
                                face_switching=FaceSwitching.looking(lookahead) if self.switch_faces else None)
+
+
+def search_config(method: Method, config: ImitationConfig, settings: JobSettings) -> dict[str, Any]:
+    """What a run searched with, as its ``result.hdf5`` records it (``search_config``): the
+    method's and the imitation's configuration, and the settings they were built from."""
+    return {**config_dict(method, config), "settings": dataclasses.asdict(settings)}
+
+
+#: Fields of the search configuration a result does not depend on (parallel search envs give
+#: the same results as one).
+RESULT_INDEPENDENT = frozenset({"workers"})
+
+
+def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
+    """Why the finished result in ``folder`` is not what a run of ``settings`` searches with now
+    (``None``: it is, or its ``result.hdf5`` records no configuration to tell by).
+
+    The method's and the imitation's configuration recorded in the result are compared with
+    the ones this code builds from ``settings``, field by field where both have the field (but
+    for what the method fills in as it runs, its ``carried`` fields). So
+    a default that changed after the result was made (what ``auto`` resolves to, a planner's
+    horizon) is caught, though the folder's name and the settings are the same.
+    """
+    import json
+
+    import h5py
+
+    try:
+        with h5py.File(Path(folder) / "result.hdf5", "r") as f:
+            data = f["data"]
+            stored = json.loads(data[next(iter(data))].attrs["search_config"])
+    except (OSError, KeyError, ValueError, TypeError, StopIteration):
+        return None
+    if not isinstance(stored, dict) or not isinstance(stored.get("method"), dict):
+        return None
+    method, config = settings.search()
+    now = json.loads(json.dumps(search_config(method, config, settings)))
+    run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)
+    there = {"method": {k: v for k, v in stored["method"].items() if k not in run_state},
+             "imitation": stored.get("imitation")}
+    return _first_difference(there, {"method": now["method"], "imitation": now["imitation"]}, "")
+
+
+def _first_difference(there: Any, now: Any, path: str) -> str | None:
+    """``"path.to.field X there, Y now"`` for the first field that differs between two JSON
+    trees (fields only one of them has, and :data:`RESULT_INDEPENDENT`, skipped); ``None``."""
+    if isinstance(there, dict) and isinstance(now, dict):
+        for key in (k for k in now if k in there and k not in RESULT_INDEPENDENT):
+            why = _first_difference(there[key], now[key], f"{path}.{key}" if path else key)
+            if why is not None:
+                return why
+        return None
+    if there == now:
+        return None
+    shown = ["{…}" if isinstance(v, dict) else repr(v) for v in (there, now)]
+    return f"{path} {shown[0]} there, {shown[1]} now"
 
 
 def check_output(out: Path, force: bool) -> None:
@@ -188,9 +249,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
     if source_video is not None and not Path(source_video).is_file():
         raise InputError(f"{source_video}: source video not found")
     demo = with_pusher_friction(read_demo(demo_path), settings.pusher_friction)
-    method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
-                         settings.mpc_horizon)
-    config = settings.imitation_config(method.name)
+    method, config = settings.search()
     # The run's execution env, built here so that the reach check reads its start poses instead
     # of building a world of its own.
     execution = make_execution_env(demo.env_info, config.gap, config.seed)
@@ -218,8 +277,7 @@ def run_job(demo_path: str | Path, settings: JobSettings, out: str | Path, force
         metrics["baseline"] = {k: v for k, v in runs["baseline"].metrics.items() if k != "execution_dynamics"}
 
     model_file = execution_model_xml(demo.env_info, result.execution_dynamics, env=unwrap(execution[0]))
-    executed = result_demo(demo, result, {**config_dict(method, config), "settings": dataclasses.asdict(settings)},
-                           model_file)
+    executed = result_demo(demo, result, search_config(method, config, settings), model_file)
     plot = (out / "trajectory.png", demo.target_times, demo.target_poses, {name: r.achieved for name, r in runs.items()},
             f"{demo_path.name}: {method.name}, seed {settings.seed}, gap {settings.gap}")
     drawing = plots.submit(plot_trajectory, *plot) if plots is not None else None

@@ -7,9 +7,11 @@ mean position and yaw error, averaged over the seeds of the execution env's gap.
     python scripts/study.py --demos demos/human/*.hdf5 --methods auto --start-offset 5 -5 2
 
 Each job's result goes to OUT/<demo>/<method>_n<samples>_h<horizon>_s<seed>/ (skipped when it
-is already there, so a study resumes); a run that faults (the box tipped or left the table) leaves
-fault.json there and is counted in the table's last column, its seed left out of the means; the
-table is printed as Markdown and written to OUT/<name>.md and OUT/<name>.json. With
+is already there, so a study resumes; if the search configuration it records is not what this
+code runs for it, as after a default changed, the study stops before any work). A run that
+faults (the box tipped or left the table) leaves fault.json there and is counted in the table's
+last column, its seed left out of the means. The table is printed as Markdown and written to
+OUT/<name>.md and OUT/<name>.json. With
 ``--start-offset`` the box starts that far from where each demo says (the targets unchanged), a
 start the demo does not dictate; the moved demos are written to OUT/moved_starts/.
 """
@@ -80,7 +82,7 @@ def main() -> int:
     from robosuite_push.demo.placement import moved_start
     from robosuite_push.errors import InputError
     from robosuite_push.errors import SimulationFault
-    from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job
+    from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job, stale_result
     from robosuite_push.search.methods import DEFAULT_SAMPLES
 
     unknown = [m for m in args.methods if m not in METHOD_NAMES]
@@ -127,6 +129,10 @@ def main() -> int:
                     tag += "" if args.start_offset is None else "_start{:g},{:g},{:g}".format(*args.start_offset)
                     folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
+    for demo, method, samples, settings, folder in jobs:  # a finished run made by other code is not reused
+        if all((folder / f).exists() for f in OUTPUT_FILES) and (why := stale_result(folder, settings)) is not None:
+            raise InputError(f"{folder}: holds a result of another search configuration ({why}); "
+                             f"move it away, or use another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:

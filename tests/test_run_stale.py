@@ -1,0 +1,119 @@
+"""stale_result: a finished result that this code would not make for the same settings is caught.
+
+A study or a batch reuses a finished folder by its name. When a default changes (what ``auto``
+resolves to, a planner's horizon), the name and the settings stay the same while the run would
+not: the configuration the result records says so. One real run (the default demo cut to 10
+steps, 4 sequences per step) is made once and its record edited as an older version's would be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import subprocess
+import sys
+
+import h5py
+import pytest
+
+from robosuite_push.batch import make_job, plan
+from robosuite_push.demo.io import read_demo, write_demo
+from robosuite_push.errors import InputError
+from robosuite_push.run import JobSettings, _first_difference, run_job, stale_result
+from tests.conftest import DEFAULT_DEMO, ROOT
+
+SETTINGS = JobSettings(samples=4)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """(demo, folder) of one finished run of SETTINGS (auto → mpc)."""
+    demo = read_demo(DEFAULT_DEMO)
+    short = dataclasses.replace(demo, target_times=demo.target_times[:11], target_poses=demo.target_poses[:11])
+    root = tmp_path_factory.mktemp("stale")
+    path = write_demo(root / "tiny.hdf5", short)
+    folder = root / "tiny" / "auto_n4_h1_s0"  # the folder study.py gives it
+    folder.parent.mkdir()
+    run_job(path, SETTINGS, folder)
+    return path, folder
+
+
+def copy_with(folder, dest, edit):
+    """A copy of the finished ``folder`` at ``dest`` whose recorded search configuration is
+    ``edit``-ed in place (as a run of other code would have recorded it)."""
+    shutil.copytree(folder, dest)
+    with h5py.File(dest / "result.hdf5", "r+") as f:
+        group = f["data/demo_1"]
+        config = json.loads(group.attrs["search_config"])
+        edit(config)
+        group.attrs["search_config"] = json.dumps(config)
+    return dest
+
+
+def test_a_result_of_the_same_settings_is_current(finished):
+    _, folder = finished
+    assert stale_result(folder, SETTINGS) is None
+    assert stale_result(folder, dataclasses.replace(SETTINGS, workers=2)) is None  # results do not depend on it
+
+
+def test_other_settings_are_named(finished):
+    _, folder = finished
+    assert stale_result(folder, JobSettings(samples=8)) == "method.samples 4 there, 8 now"
+    assert stale_result(folder, JobSettings(samples=4, method="paper")) == "method.name 'mpc' there, 'paper' now"
+    assert stale_result(folder, JobSettings(samples=4, switch_lookahead=3)) == \
+        "imitation.face_switching.lookahead 1 there, 3 now"
+
+
+def test_a_default_that_changed_is_caught(finished, tmp_path):
+    """The folder of d96dc1a's default: the same settings, its planner 10 steps long."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["method"].update(horizon=10))
+    assert stale_result(old, SETTINGS) == "method.horizon 10 there, 3 now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, mpc_horizon=10)) is None
+
+
+def test_fields_only_one_side_has_are_not_judged(finished, tmp_path):
+    """A result from before a field existed (or after one was dropped) is judged on the rest."""
+    def edit(config):
+        del config["method"]["start_depth"]
+        config["imitation"]["a_later_field"] = 1
+    assert stale_result(copy_with(finished[1], tmp_path / "older", edit), SETTINGS) is None
+
+
+def test_nothing_to_judge_by_is_not_stale(tmp_path):
+    assert stale_result(tmp_path, SETTINGS) is None  # no result.hdf5
+    (tmp_path / "result.hdf5").write_bytes(b"not hdf5")
+    assert stale_result(tmp_path, SETTINGS) is None
+
+
+def test_the_first_difference_is_found_in_order():
+    there = {"a": 1, "b": {"c": [1, 2], "workers": 1}, "d": {"e": 1}}
+    assert _first_difference(there, {"a": 1, "b": {"c": [1, 2], "workers": 2}, "d": {"e": 1}}, "") is None
+    assert _first_difference(there, {"a": 1, "b": {"c": [1, 3]}, "d": {"e": 2}}, "") == "b.c [1, 2] there, [1, 3] now"
+    assert _first_difference(there, {"d": None}, "x") == "x.d {…} there, None now"
+
+
+def test_a_batch_refuses_to_reuse_it(finished, tmp_path):
+    demo, folder = finished
+    job = make_job(demo, SETTINGS)
+    copy_with(folder, tmp_path / "out" / job.folder, lambda c: c["method"].update(horizon=10))
+    with pytest.raises(InputError, match=r"auto_s0: holds a finished result of another search configuration "
+                                         r"\(method.horizon 10 there, 3 now\); use --force"):
+        plan([job], tmp_path / "out")
+    assert plan([job], tmp_path / "out", force=True) == ([job], [])
+
+
+def test_a_study_stops_before_any_work(finished, tmp_path):
+    """Exit 2 and one line naming the folder and the field; nothing run, no table written."""
+    demo, folder = finished
+    out = tmp_path / "study"
+    shutil.copy(demo, tmp_path / "tiny.hdf5")
+    copy_with(folder, out / "tiny" / "auto_n4_h1_s0", lambda c: c["method"].update(horizon=10))
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    command = [sys.executable, str(ROOT / "scripts" / "study.py"), "--demos", str(tmp_path / "tiny.hdf5"),
+               "--methods", "auto", "--samples", "4", "--seeds", "0", "1", "--out", str(out), "--name", "t"]
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    assert "auto_n4_h1_s0: holds a result of another search configuration (method.horizon 10 there, 3 now)" in line
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before  # seed 1 not run, no t.md
