@@ -143,10 +143,10 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     (``None``: it is, or its ``result.hdf5`` records no configuration to tell by).
 
     The method's and the imitation's configuration recorded in the result are compared with
-    the ones this code builds from ``settings``, field by field where both have the field (but
-    for what the method fills in as it runs, its ``carried`` fields). So
-    a default that changed after the result was made (what ``auto`` resolves to, a planner's
-    horizon) is caught, though the folder's name and the settings are the same.
+    the ones this code builds from ``settings``, field by field where both have the field, but
+    for what the method fills in as it runs (its ``carried`` fields). So a default that changed
+    after the result was made (what ``auto`` resolves to, a planner's horizon) is caught, though
+    the folder's name and the settings are the same.
     """
     import json
 

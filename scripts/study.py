@@ -11,9 +11,9 @@ is already there, so a study resumes; if the search configuration it records is 
 code runs for it, as after a default changed, the study stops before any work). A run that
 faults (the box tipped or left the table) leaves fault.json there and is counted in the table's
 last column, its seed left out of the means. The table is printed as Markdown and written to
-OUT/<name>.md and OUT/<name>.json. With
-``--start-offset`` the box starts that far from where each demo says (the targets unchanged), a
-start the demo does not dictate; the moved demos are written to OUT/moved_starts/.
+OUT/<name>.md and OUT/<name>.json. With ``--start-offset`` the box starts that far from where
+each demo says (the targets unchanged), a start the demo does not dictate; the moved demos are
+written to OUT/moved_starts/.
 """
 
 from __future__ import annotations
