@@ -9,6 +9,7 @@ only once the run has finished.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,6 +73,9 @@ class JobSettings:
         switch_lookahead: control steps ahead the path is looked at for that
             (:meth:`~robosuite_push.control.faces.FaceSwitching.looking`); ``None``: by the
             method, :data:`SWITCH_LOOKAHEAD`.
+        switch_keep_angle: degrees; the pushed face is kept while the wanted motion is within this
+            angle of its push axis (above 45 and below 180; ``None``: 55,
+            :attr:`~robosuite_push.control.faces.FaceSwitching.keep_angle`).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -91,6 +95,7 @@ class JobSettings:
     identify: bool = False
     switch_faces: bool = True
     switch_lookahead: int | None = None
+    switch_keep_angle: float | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -107,6 +112,8 @@ class JobSettings:
         for option, value in (("--w-v", self.w_v), ("--force-cost", self.force_cost)):
             if not value >= 0.0:  # also NaN
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
+        if self.switch_keep_angle is not None and not 45.0 < self.switch_keep_angle < 180.0:
+            raise InputError(f"--switch-keep-angle: must be above 45 and below 180 degrees, got {self.switch_keep_angle}")
         if self.pusher_friction is not None and not 0.0 <= self.pusher_friction < float("inf"):
             raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
@@ -121,10 +128,13 @@ class JobSettings:
         lookahead = self.switch_lookahead
         if lookahead is None:
             lookahead = SWITCH_LOOKAHEAD.get(method, OTHER_SWITCH_LOOKAHEAD)
+        switching = FaceSwitching.looking(lookahead)
+        if self.switch_keep_angle is not None:
+            switching = dataclasses.replace(switching, keep_angle=math.radians(self.switch_keep_angle))
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
-                               face_switching=FaceSwitching.looking(lookahead) if self.switch_faces else None)
+                               face_switching=switching if self.switch_faces else None)
 
 
 def search_config(method: Method, config: ImitationConfig, settings: JobSettings) -> dict[str, Any]:

@@ -48,6 +48,8 @@ def main() -> int:
                           help="re-contact other faces (on)")
     settings.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                           help="control steps ahead the face switch looks (1 with mpc, 3 with the others)")
+    settings.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
+                          help="the pushed face is kept while the wanted motion is within this angle of it (55)")
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                           help="control steps each of mpc's ride sequences spans (3)")
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
@@ -72,7 +74,7 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "switch_lookahead", "mpc_horizon", "pusher_friction", "workers", "gap", "baseline")
+              "switch_lookahead", "switch_keep_angle", "mpc_horizon", "pusher_friction", "workers", "gap", "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

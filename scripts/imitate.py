@@ -80,6 +80,8 @@ def main() -> int:
                         help="back off and re-contact another face when the path leaves the pushed one's reach (on)")
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                         help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
+    parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
+                        help="the pushed face is kept while the wanted motion is within this angle of it (55)")
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help="control steps each of mpc's ride sequences spans (3)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
@@ -119,7 +121,8 @@ def main() -> int:
     settings = JobSettings(method=args.method, samples=args.samples, seed=args.seed, gap=args.gap,
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
-                           switch_lookahead=args.switch_lookahead, mpc_horizon=args.mpc_horizon,
+                           switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
+                           mpc_horizon=args.mpc_horizon,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     source = Path(args.from_video or args.demo or DEFAULT_DEMO)
     out = Path(args.out) if args.out else ROOT / "out" / f"{source.stem}_{args.method}_s{args.seed}"

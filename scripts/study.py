@@ -63,6 +63,8 @@ def main() -> int:
                         help="re-contact another face when the path asks (on)")
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                         help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
+    parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
+                        help="the pushed face is kept while the wanted motion is within this angle of it (55)")
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help="control steps each of mpc's ride sequences spans (3)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
@@ -120,10 +122,12 @@ def main() -> int:
                         horizon=args.horizon if searched else 1, steer_gain=args.steer_gain if searched else 0.0,
                         w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
-                        switch_lookahead=args.switch_lookahead, pusher_friction=args.pusher_friction,
+                        switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
+                        pusher_friction=args.pusher_friction,
                         mpc_horizon=args.mpc_horizon if method in ("auto", "mpc") else None)
                     tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.switch_lookahead is None else f"_la{settings.switch_lookahead}"
+                    tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
                     tag += "" if args.start_offset is None else "_start{:g},{:g},{:g}".format(*args.start_offset)

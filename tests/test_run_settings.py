@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import pytest
 
 from robosuite_push.control.faces import FaceSwitching
@@ -19,6 +22,22 @@ def test_the_face_switch_looks_ahead_by_the_method():
     for method in ("mpc", "paper"):
         assert JobSettings(switch_lookahead=2).imitation_config(method).face_switching == FaceSwitching.looking(2)
     assert JobSettings(switch_faces=False).imitation_config("mpc").face_switching is None
+
+
+def test_the_keep_angle_reaches_the_face_switch():
+    """``--switch-keep-angle DEG`` sets the angle for every method, whatever it looks ahead."""
+    for method, steps in (("mpc", 1), ("paper", 3)):
+        switching = JobSettings(switch_keep_angle=47).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), keep_angle=math.radians(47))
+    assert JobSettings().imitation_config("mpc").face_switching.keep_angle == FaceSwitching().keep_angle
+    assert JobSettings(switch_keep_angle=47, switch_faces=False).imitation_config("mpc").face_switching is None
+
+
+@pytest.mark.parametrize("degrees", [45, 30, 180, float("nan")])
+def test_a_keep_angle_that_could_switch_straight_back_is_refused(degrees):
+    """At or below 45° the best face of a box can be outside it: a switch could lead straight back."""
+    with pytest.raises(InputError, match="--switch-keep-angle: must be above 45 and below 180 degrees"):
+        JobSettings(switch_keep_angle=degrees)
 
 
 @pytest.mark.parametrize("steps", [0, -1])
