@@ -74,7 +74,7 @@ class JobSettings:
             (:meth:`~robosuite_push.control.faces.FaceSwitching.looking`); ``None``: by the
             method, :data:`SWITCH_LOOKAHEAD`.
         switch_keep_angle: degrees; the pushed face is kept while the wanted motion is within this
-            angle of its push axis (above 45 and below 180; ``None``: 55,
+            angle of its push axis (above 45 and below 180; ``None``: 47,
             :attr:`~robosuite_push.control.faces.FaceSwitching.keep_angle`).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).

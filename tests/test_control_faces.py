@@ -24,10 +24,10 @@ def test_push_directions_are_the_faces_inward_normals(scene):
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.6, -2.0])
-@pytest.mark.parametrize("wanted_deg, expected", [(0.0, 1), (30.0, 1), (-50.0, 1), (90.0, 2), (-90.0, -2),
+@pytest.mark.parametrize("wanted_deg, expected", [(0.0, 1), (30.0, 1), (-45.0, 1), (-50.0, -2), (90.0, 2), (-90.0, -2),
                                                   (180.0, -1), (130.0, 2), (-140.0, -1)])
 def test_switches_only_when_the_path_leaves_the_cone(scene, yaw, wanted_deg, expected):
-    """From face +1 (pushing along the box's +x): within 55° it stays, beyond it takes the face
+    """From face +1 (pushing along the box's +x): within 47° it stays, beyond it takes the face
     closest to the wanted motion, whatever the box's yaw."""
     pose = box_at(scene, x=0.0, y=0.0, yaw=yaw)
     goal = pose[:2] + 0.05 * heading(np.rad2deg(yaw) + wanted_deg)
@@ -35,9 +35,9 @@ def test_switches_only_when_the_path_leaves_the_cone(scene, yaw, wanted_deg, exp
 
 
 def test_no_switch_back_across_the_hysteresis(scene):
-    """At 50° from +x the face +2 is closer, but +1 is kept; once on +2 it is kept too."""
+    """At 46° from +x the face +2 is closer, but +1 is kept; once on +2 it is kept too."""
     pose = box_at(scene, x=0.0, y=0.0)
-    goal = pose[:2] + 0.05 * heading(50.0)
+    goal = pose[:2] + 0.05 * heading(46.0)
     assert choose_face(pose, goal, 1, RULE) == 1
     assert choose_face(pose, goal, 2, RULE) == 2
 
@@ -60,14 +60,15 @@ def test_a_box_drifting_off_the_path_leaves_the_face_early(scene):
     """A box pushed along +x at 5 cm/s (20 Hz) that has drifted 5 mm to the side: the
     default's next target (2.5 mm on) is 63° off the face's axis, so the rod changes face;
     looked at 3 steps ahead (7.5 mm on) the same drift is 34° off, at 5 (1.25 cm on) 22°.
-    The drift that makes a switch grows with the look-ahead: 0.36, 1.1 and 1.8 cm."""
+    The drift that makes a switch, the path's length ahead times tan 47°, grows with the
+    look-ahead: 2.7 mm, 8.0 mm and 1.34 cm."""
     pose = box_at(scene, x=0.0, y=0.0)
     path = lambda steps: pose[:2] + np.array([0.05 / 20 * steps, -0.005])  # the path 5 mm to the box's −y
     assert RULE.lookahead == 1
     assert choose_face(pose, path(RULE.lookahead), 1, RULE) == -2
     assert choose_face(pose, path(3), 1, FaceSwitching(lookahead=3, min_distance=0.006)) == 1
     assert choose_face(pose, path(5), 1, FaceSwitching(lookahead=5, min_distance=0.01)) == 1
-    for steps, drift in ((1, 0.0036), (3, 0.0107), (5, 0.0179)):  # the drift at the cone's edge
+    for steps, drift in ((1, 0.00268), (3, 0.00804), (5, 0.0134)):  # the drift at the cone's edge
         rule = FaceSwitching(lookahead=steps)
         assert choose_face(pose, pose[:2] + [0.05 / 20 * steps, -1.01 * drift], 1, rule) == -2
         assert choose_face(pose, pose[:2] + [0.05 / 20 * steps, -0.99 * drift], 1, rule) == 1

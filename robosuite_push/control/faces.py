@@ -34,7 +34,7 @@ class FaceSwitching:
             box to the target that many steps on. A box drifting off the path tips the wanted
             motion out of the cone once the drift passes the path's length ahead times
             ``tan(keep_angle)``, so the drift that makes a switch is proportional to the
-            look-ahead (3.6 mm at 1 step for a box at 5 cm/s, 1.1 cm at 3). A run takes 1 with
+            look-ahead (2.7 mm at 1 step for a box at 5 cm/s, 8 mm at 3). A run takes 1 with
             the ride-sequence planner and 3 with the other methods
             (:data:`robosuite_push.run.SWITCH_LOOKAHEAD`; README, "Why the switch looks 1 step
             ahead"); the dataclass's default is the planner's.
@@ -44,12 +44,14 @@ class FaceSwitching:
             1 cm in 3 switched later on the L-turn's corner, which sets off from rest).
         keep_angle: radians. The current face is kept while the wanted motion is within this
             angle of its push axis. Above 45° (the most a box's best face can be off), so a
-            switch never leads straight back: the hysteresis is ``keep_angle − 45°``.
+            switch never leads straight back: the hysteresis is ``keep_angle − 45°``. 47° by
+            default (55° until stop 32: a switch that comes sooner leaves the box nearer its
+            path; README, "The face switch comes sooner").
     """
 
     lookahead: int = 1
     min_distance: float = MIN_STEP
-    keep_angle: float = np.deg2rad(55.0)
+    keep_angle: float = np.deg2rad(47.0)
 
     @classmethod
     def looking(cls, steps: int) -> FaceSwitching:
