@@ -19,6 +19,9 @@ METHOD_NAMES = ("auto", "mpc", "plan", "paper", "cem", "cma", "baseline")
 #: Each method's own candidates per step, for ``--samples``' help (kept here for the same
 #: reason; a test holds it to :data:`robosuite_push.search.methods.DEFAULT_SAMPLES`).
 SAMPLES_HELP = "the method's own: mpc 32 sequences, plan 22, paper 32, cem/cma 100"
+#: ``--switch-keep-angle``'s help, its default in degrees (kept here for the same reason; a test
+#: holds it to :attr:`robosuite_push.control.faces.FaceSwitching.keep_angle`).
+KEEP_ANGLE_HELP = "the pushed face is kept while the wanted motion is within this angle of it (47)"
 
 
 class ArgumentParser(argparse.ArgumentParser):

@@ -9,11 +9,14 @@ only once the run has finished.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import h5py
 
 from robosuite_push.config import GapConfig
 from robosuite_push.control.faces import FaceSwitching
@@ -158,10 +161,6 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     after the result was made (what ``auto`` resolves to, a planner's horizon) is caught, though
     the folder's name and the settings are the same.
     """
-    import json
-
-    import h5py
-
     try:
         with h5py.File(Path(folder) / "result.hdf5", "r") as f:
             data = f["data"]

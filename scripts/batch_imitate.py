@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 
@@ -49,7 +49,7 @@ def main() -> int:
     settings.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                           help="control steps ahead the face switch looks (1 with mpc, 3 with the others)")
     settings.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
-                          help="the pushed face is kept while the wanted motion is within this angle of it (47)")
+                          help=KEEP_ANGLE_HELP)
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                           help="control steps each of mpc's ride sequences spans (3)")
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",

@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, non_negative_float, positive_int, run, was_interrupted,
+    KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, non_negative_float, positive_int, run,
+    was_interrupted,
 )
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
 from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S  # noqa: E402
@@ -81,7 +82,7 @@ def main() -> int:
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                         help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
     parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
-                        help="the pushed face is kept while the wanted motion is within this angle of it (47)")
+                        help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help="control steps each of mpc's ride sequences spans (3)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",

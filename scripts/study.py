@@ -28,7 +28,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
 
 
 #: What a faulted job leaves in its folder.
@@ -64,7 +64,7 @@ def main() -> int:
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
                         help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
     parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
-                        help="the pushed face is kept while the wanted motion is within this angle of it (47)")
+                        help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help="control steps each of mpc's ride sequences spans (3)")
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
@@ -84,7 +84,8 @@ def main() -> int:
     from robosuite_push.demo.placement import moved_start
     from robosuite_push.errors import InputError
     from robosuite_push.errors import SimulationFault
-    from robosuite_push.run import OUTPUT_FILES, JobSettings, check_demo_reachable, run_job, stale_result
+    from robosuite_push.batch import is_finished
+    from robosuite_push.run import JobSettings, check_demo_reachable, run_job, stale_result
     from robosuite_push.search.methods import DEFAULT_SAMPLES
 
     unknown = [m for m in args.methods if m not in METHOD_NAMES]
@@ -134,7 +135,7 @@ def main() -> int:
                     folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"
                     jobs.append((demo, method, samples, settings, folder))
     for demo, method, samples, settings, folder in jobs:  # a finished run made by other code is not reused
-        if all((folder / f).exists() for f in OUTPUT_FILES) and (why := stale_result(folder, settings)) is not None:
+        if is_finished(folder) and (why := stale_result(folder, settings)) is not None:
             raise InputError(f"{folder}: holds a result of another search configuration ({why}); "
                              f"move it away, or use another --out")
     try:
@@ -156,7 +157,7 @@ def main() -> int:
         if (folder / FAULT_FILE).exists():  # a run that faulted before: counted, not run again
             faults[key] = faults.get(key, 0) + 1
             continue
-        if not all((folder / f).exists() for f in OUTPUT_FILES):
+        if not is_finished(folder):
             folder.parent.mkdir(parents=True, exist_ok=True)
             try:
                 run_job(demo, settings, folder, force=True)

@@ -74,6 +74,13 @@ def test_a_box_drifting_off_the_path_leaves_the_face_early(scene):
         assert choose_face(pose, pose[:2] + [0.05 / 20 * steps, -0.99 * drift], 1, rule) == 1
 
 
+def test_the_scripts_help_gives_the_default_keep_angle():
+    """``--switch-keep-angle``'s help (kept in cli, so ``--help`` imports no robosuite) says the rule's default."""
+    from robosuite_push.cli import KEEP_ANGLE_HELP
+
+    assert KEEP_ANGLE_HELP.endswith(f"({np.rad2deg(RULE.keep_angle):g})")
+
+
 def test_looking_keeps_the_gate_at_4_cm_per_s():
     """``looking(steps)``: the default at 1 step, the rule before it (6 mm in 3 steps) at 3."""
     assert FaceSwitching.looking(1) == RULE == FaceSwitching(lookahead=1, min_distance=0.002)

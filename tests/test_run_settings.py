@@ -26,11 +26,12 @@ def test_the_face_switch_looks_ahead_by_the_method():
 
 def test_the_keep_angle_reaches_the_face_switch():
     """``--switch-keep-angle DEG`` sets the angle for every method, whatever it looks ahead."""
+    assert FaceSwitching().keep_angle != math.radians(55)  # not the default, so the option shows
     for method, steps in (("mpc", 1), ("paper", 3)):
-        switching = JobSettings(switch_keep_angle=47).imitation_config(method).face_switching
-        assert switching == dataclasses.replace(FaceSwitching.looking(steps), keep_angle=math.radians(47))
+        switching = JobSettings(switch_keep_angle=55).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), keep_angle=math.radians(55))
     assert JobSettings().imitation_config("mpc").face_switching.keep_angle == FaceSwitching().keep_angle
-    assert JobSettings(switch_keep_angle=47, switch_faces=False).imitation_config("mpc").face_switching is None
+    assert JobSettings(switch_keep_angle=55, switch_faces=False).imitation_config("mpc").face_switching is None
 
 
 @pytest.mark.parametrize("degrees", [45, 30, 180, float("nan")])
