@@ -159,16 +159,22 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     the ones this code builds from ``settings``, field by field where both have the field, but
     for what the method fills in as it runs (its ``carried`` fields). So a default that changed
     after the result was made (what ``auto`` resolves to, a planner's horizon) is caught, though
-    the folder's name and the settings are the same.
+    the folder's name and the settings are the same. So is a run with a rod tip
+    (``pusher_friction``) whose execution env kept the tip's friction nominal, as before stop 33.
     """
     try:
         with h5py.File(Path(folder) / "result.hdf5", "r") as f:
             data = f["data"]
-            stored = json.loads(data[next(iter(data))].attrs["search_config"])
+            attrs = data[next(iter(data))].attrs
+            stored = json.loads(attrs["search_config"])
+            dynamics = json.loads(attrs.get("execution_dynamics", "null"))
     except (OSError, KeyError, ValueError, TypeError, StopIteration):
         return None
     if not isinstance(stored, dict) or not isinstance(stored.get("method"), dict):
         return None
+    if (settings.pusher_friction is not None and isinstance(dynamics, dict) and dynamics.get("gap")
+            and "rod_friction" not in dynamics.get("drawn", {})):
+        return "execution_dynamics: the rod tip's friction was not drawn (made before the gap perturbed it, stop 33)"
     method, config = settings.search()
     now = json.loads(json.dumps(search_config(method, config, settings)))
     run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)

@@ -64,6 +64,20 @@ def test_apply_dynamics_reproduces_a_draw(info):
     assert read_dynamics(fresh) == dyn["drawn"]
 
 
+def test_a_rod_tip_is_perturbed_too_and_leaves_the_other_draws_alone(info):
+    """A tip's friction against an unknown box is drawn like the box's; the box's and the
+    table's draws are those of the same seed without a tip."""
+    _, bare = make_execution_env(info, GapConfig(), seed=6)
+    env, tipped = make_execution_env({**info, "pusher_friction": 0.2}, GapConfig(), seed=6)
+    assert "rod_friction" not in bare["drawn"]
+    assert tipped["nominal"]["rod_friction"][0] == 0.2
+    assert 0.7 <= tipped["factors"]["rod_friction"] <= 1.3 and tipped["factors"]["rod_friction"] != 1.0
+    assert {k: v for k, v in tipped["drawn"].items() if k != "rod_friction"} == bare["drawn"]
+    fresh = make_env({**info, "pusher_friction": 0.2})
+    apply_dynamics(fresh, tipped["drawn"])
+    assert read_dynamics(fresh) == tipped["drawn"] == read_dynamics(env)
+
+
 def test_no_gap_keeps_nominal(info):
     _, dyn = make_execution_env(info, None, seed=0)
     assert dyn["drawn"] == dyn["nominal"]

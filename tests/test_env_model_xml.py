@@ -62,17 +62,21 @@ def demo():
     return read_demo(DEFAULT_DEMO)
 
 
-@pytest.mark.parametrize("seed, gap", [(0, "default"), (3, "strong")])
-def test_model_file_compiles_to_the_execution_env(demo, seed, gap):
+@pytest.mark.parametrize("seed, gap, tip", [(0, "default", None), (3, "strong", None), (1, "default", 0.2)])
+def test_model_file_compiles_to_the_execution_env(demo, seed, gap, tip):
     """Every numeric field of the model robosuite's playback builds equals the execution env's
-    (masses, frictions, inertias and the constants MuJoCo derives from them)."""
-    execution, dynamics = make_execution_env(demo.env_info, GapConfig.named(gap), seed, visual_meshes=True)
-    xml = execution_model_xml(demo.env_info, dynamics)
-    played = robosuite_playback_env(demo.env_info, xml)
+    (masses, frictions — a rod tip's too —, inertias and the constants MuJoCo derives from them)."""
+    info = demo.env_info if tip is None else {**demo.env_info, "pusher_friction": tip}
+    execution, dynamics = make_execution_env(info, GapConfig.named(gap), seed, visual_meshes=True)
+    xml = execution_model_xml(info, dynamics)
+    played = robosuite_playback_env(info, xml)
     exe = unwrap(execution)
     assert differing_fields(played.sim.model._model, exe.sim.model._model, ignore=RECORD) == []
     assert played.sim.model.body_mass[played.box_body_id] == dynamics["drawn"]["box_mass"]
     assert list(played.sim.model.geom_friction[played.table_geom_id]) == dynamics["drawn"]["table_friction"]
+    if tip is not None:
+        assert list(played.sim.model.geom_friction[played.rod_geom_id]) == dynamics["drawn"]["rod_friction"]
+        assert dynamics["drawn"]["rod_friction"][0] != tip
     # without the recorded constants' mass, the model compiled with the drawn mass differs there
     bare = xml.replace(CONSTANTS_MASS_PREFIX, "unused:")
     assert "body_invweight0" in differing_fields(robosuite_playback_env(demo.env_info, bare).sim.model._model,

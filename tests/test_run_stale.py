@@ -72,6 +72,22 @@ def test_a_default_that_changed_is_caught(finished, tmp_path):
     assert stale_result(old, dataclasses.replace(SETTINGS, mpc_horizon=10)) is None
 
 
+def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
+    """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
+    path, _ = finished
+    tipped = dataclasses.replace(SETTINGS, pusher_friction=0.2)
+    folder = tmp_path / "tiny" / "auto_n4_h1_mu0.2_s0"
+    folder.parent.mkdir()
+    run_job(path, tipped, folder)
+    assert stale_result(folder, tipped) is None
+    with h5py.File(folder / "result.hdf5", "r+") as f:
+        group = f["data/demo_1"]
+        dynamics = json.loads(group.attrs["execution_dynamics"])
+        del dynamics["drawn"]["rod_friction"]
+        group.attrs["execution_dynamics"] = json.dumps(dynamics)
+    assert stale_result(folder, tipped).startswith("execution_dynamics: the rod tip's friction was not drawn")
+
+
 def test_fields_only_one_side_has_are_not_judged(finished, tmp_path):
     """A result from before a field existed (or after one was dropped) is judged on the rest."""
     def edit(config):

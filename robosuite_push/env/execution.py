@@ -1,8 +1,11 @@
 """The execution env: the same task with different dynamics, standing for the real world.
 
 It is robosuite's ``DomainRandomizationWrapper`` with dynamics randomization only: the box's
-mass and the box's and table's friction are scaled by factors drawn once per run (seeded) and
-then held. The search env keeps the nominal values, so the search never sees the true ones.
+mass and the box's and table's friction — and the rod tip's, when the rod has one of its own
+(``pusher_friction``) — are scaled by factors drawn once per run (seeded) and then held. The
+search env keeps the nominal values, so the search never sees the true ones. (A tip's friction
+against an unknown box is no better known than the box's own: a PTFE tip on cardboard is
+0.1–0.2.)
 
 Two quirks of the wrapper (DESIGN.md) are handled here: its ``DynamicsModder`` draws from the
 *global* ``np.random`` whatever its seed, so the draw runs under a temporarily seeded global
@@ -33,26 +36,39 @@ def _seeded_global_numpy(seed: int) -> Iterator[None]:
         np.random.set_state(state)
 
 
+def has_tip(env) -> bool:
+    """Whether the rod of ``env`` has a tip of its own friction (``pusher_friction``): then the
+    rod–box contact slides with the rod's coefficient, and the gap perturbs it."""
+    return unwrap(env).pusher_friction is not None
+
+
 def read_dynamics(env) -> dict[str, Any]:
-    """The dynamics parameters the gap perturbs, as JSON-able values (SI units)."""
+    """The dynamics parameters the gap perturbs, as JSON-able values (SI units);
+    ``rod_friction`` only for a rod with a tip (:func:`has_tip`)."""
     env = unwrap(env)
     model = env.sim.model
-    return {
+    dynamics = {
         "box_mass": float(model.body_mass[env.box_body_id]),
         "box_friction": [float(v) for v in model.geom_friction[env.box_geom_id]],
         "table_friction": [float(v) for v in model.geom_friction[env.table_geom_id]],
         # MuJoCo combines two geoms' friction by the maximum: this is what the box slides with.
         "contact_friction": float(max(model.geom_friction[env.box_geom_id][0], model.geom_friction[env.table_geom_id][0])),
     }
+    if has_tip(env):
+        dynamics["rod_friction"] = [float(v) for v in model.geom_friction[env.rod_geom_id]]
+    return dynamics
 
 
 def apply_dynamics(env, dynamics: dict[str, Any]) -> None:
-    """Set the box mass and box/table friction of ``env`` to recorded values (e.g. on replay)."""
+    """Set the box mass, the box/table friction and (if recorded) the rod tip's friction of
+    ``env`` to recorded values (e.g. on replay)."""
     env = unwrap(env)
     model = env.sim.model
     model.body_mass[env.box_body_id] = dynamics["box_mass"]
     model.geom_friction[env.box_geom_id] = dynamics["box_friction"]
     model.geom_friction[env.table_geom_id] = dynamics["table_friction"]
+    if "rod_friction" in dynamics:
+        model.geom_friction[env.rod_geom_id] = dynamics["rod_friction"]
     env.sim.forward()
 
 
@@ -78,6 +94,9 @@ def make_execution_env(
         return StateCloningWrapper(base), {"gap": None, "seed": seed, "nominal": nominal, "drawn": nominal,
                                            "factors": _factors(nominal, nominal)}
     inner = base
+    geoms = [inner.sim.model.geom_id2name(inner.box_geom_id), "table_collision"]
+    if has_tip(inner):  # last, so that the box's and the table's draws are those of a rod without one
+        geoms.append(inner.sim.model.geom_id2name(inner.rod_geom_id))
     randomized = DomainRandomizationWrapper(
         base,
         seed=seed,
@@ -87,7 +106,7 @@ def make_execution_env(
         randomize_dynamics=True,
         dynamics_randomization_args={
             "body_names": [inner.box.root_body],
-            "geom_names": [inner.sim.model.geom_id2name(inner.box_geom_id), "table_collision"],
+            "geom_names": geoms,
             "randomize_mass": gap.mass_ratio > 0,
             "mass_perturbation_ratio": gap.mass_ratio,
             "randomize_friction": gap.friction_ratio > 0,
@@ -114,8 +133,6 @@ def make_execution_env(
 
 
 def _factors(nominal: dict[str, Any], drawn: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "box_mass": drawn["box_mass"] / nominal["box_mass"],
-        "box_friction": drawn["box_friction"][0] / nominal["box_friction"][0],
-        "table_friction": drawn["table_friction"][0] / nominal["table_friction"][0],
-    }
+    keys = ("box_friction", "table_friction", "rod_friction")
+    return {"box_mass": drawn["box_mass"] / nominal["box_mass"],
+            **{key: drawn[key][0] / nominal[key][0] for key in keys if key in nominal}}

@@ -3,8 +3,8 @@
 robosuite's ``playback_demonstrations_from_hdf5.py`` and robomimic's ``playback_dataset.py``
 rebuild the world from a demo's ``model_file`` (``env.reset_from_xml_string(
 env.edit_model_xml(model_file))``), not from ``env_info``. For an imitation result that world
-is the execution env's, with the drawn box mass and box/table friction, so ``model_file`` must
-compile to exactly that model. Three things stand in the way, each measured on the default demo:
+is the execution env's, with the drawn box mass and box/table (and rod tip) friction, so
+``model_file`` must compile to exactly that model. Three things stand in the way, each measured on the default demo:
 
 - ``sim.model.get_xml()`` (MuJoCo's ``mj_saveLastXML``) writes 6 significant digits and drops
   robosuite's compiler flags (``inertiagrouprange="0 0"``: the visual geoms' ``mass="1e-8"``
@@ -13,7 +13,8 @@ compile to exactly that model. Three things stand in the way, each measured on t
   whose numbers are Python's full-precision ``repr``: it recompiles to the same model, bit for bit.
 - The drawn values are written into it: the box body gets an ``<inertial>`` element with the drawn
   mass and the nominal centre of mass, axes and inertia (robosuite's ``DynamicsModder`` changes
-  ``body_mass`` only), and the box and table geoms their drawn ``friction``, all at full precision.
+  ``body_mass`` only), and the box and table geoms (and a rod tip's) their drawn ``friction``, all
+  at full precision.
 - MuJoCo derives constants from the masses when it compiles (``body_invweight0``,
   ``dof_invweight0``, ``body_subtreemass``, ``dof_M0``; the constraint solver's regularisation
   of every contact uses the first two). The ``DynamicsModder`` changes ``body_mass`` after
@@ -63,8 +64,8 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
     Args:
         env_info: the run's ``robosuite.make`` kwargs (builds the nominal PushBox).
         dynamics: the run's ``execution_dynamics`` (:func:`~robosuite_push.env.execution.
-            make_execution_env`): ``nominal`` and ``drawn`` box mass (kg) and box and table
-            friction (sliding, torsional, rolling); ``None``: the nominal world.
+            make_execution_env`): ``nominal`` and ``drawn`` box mass (kg) and box, table and
+            (a tip's) rod friction (sliding, torsional, rolling); ``None``: the nominal world.
         env: an unwrapped PushBox built from ``env_info`` to read the MJCF and the box's
             inertial frame from, in any state, its dynamics drawn or not (e.g. the run's
             execution env; only masses and frictions are drawn, and they are written from
@@ -93,8 +94,10 @@ def execution_model_xml(env_info: dict[str, Any], dynamics: dict[str, Any] | Non
         body.insert(0, ET.Element("inertial", pos=_text(model.body_ipos[body_id]),
                                   quat=_text(model.body_iquat[body_id]), mass=_text(drawn["box_mass"]),
                                   diaginertia=_text(model.body_inertia[body_id])))
-        for geom_id, key in ((env.box_geom_id, "box_friction"), (env.table_geom_id, "table_friction")):
-            _named(root, "geom", model.geom(geom_id).name).set("friction", _text(drawn[key]))
+        for geom_id, key in ((env.box_geom_id, "box_friction"), (env.table_geom_id, "table_friction"),
+                             (env.rod_geom_id, "rod_friction")):
+            if key in drawn:
+                _named(root, "geom", model.geom(geom_id).name).set("friction", _text(drawn[key]))
         custom = root.find("custom")
         if custom is None:
             custom = ET.SubElement(root, "custom")

@@ -118,7 +118,8 @@ class PushBox(ManipulationEnv):
             PTFE-tipped rod. ``None`` (default): MuJoCo's rule for two geoms, the larger of the
             two coefficients — the box's own (0.5 nominal, and perturbed with it by the gap).
             A number gives the rod's geom contact priority, so that this coefficient is used
-            whatever the box's.
+            whatever the box's; the gap then perturbs it as it does the box's
+            (:mod:`robosuite_push.env.execution`).
         visual_meshes: compile the robot's visual meshes. ``False`` for a world that is never
             rendered (the search and execution envs): its MuJoCo model leaves them out and builds
             ≈ 1 s sooner, and steps exactly as the full one; ``env.model`` (the MJCF a result's
@@ -348,6 +349,9 @@ class PushBox(ManipulationEnv):
         self.box_body_id = model.body_name2id(self.box.root_body)
         self.box_geom_id = model.geom_name2id(self.box.name + "_g0")
         self.table_geom_id = model.geom_name2id("table_collision")
+        #: the rod's collision geom (its tip, when ``pusher_friction`` gives it one), or -1
+        self.rod_geom_id = next((g for g in range(model._model.ngeom)
+                                 if model._model.geom(g).name.endswith("rod_collision")), -1)
         joint_id = model.joint_name2id(self.box.joints[0])
         self.box_qpos_adr = int(model.jnt_qposadr[joint_id])
         self.box_qvel_adr = int(model.jnt_dofadr[joint_id])
