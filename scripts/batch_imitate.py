@@ -24,7 +24,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import (  # noqa: E402
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    positive_int, run,
+)
 
 DEFAULT_DEMO = ROOT / "demos" / "default.hdf5"
 
@@ -47,13 +50,13 @@ def main() -> int:
     settings.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=None,
                           help="re-contact other faces (on)")
     settings.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
-                          help="control steps ahead the face switch looks (1 with mpc, 3 with the others)")
+                          help=LOOKAHEAD_HELP)
     settings.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
                           help=KEEP_ANGLE_HELP)
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
-                          help="control steps each of mpc's ride sequences spans (3)")
+                          help=MPC_HORIZON_HELP)
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
-                          help="the rod's sliding friction against the box (the box's own)")
+                          help=PUSHER_FRICTION_HELP)
     settings.add_argument("--workers", type=positive_int, default=None,
                           help="parallel search envs per job (1); each job reserves that many CPUs")
     settings.add_argument("--gap", default=None, help="sim-to-real gap: default, strong, none")

@@ -26,8 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, default_workers, non_negative_float, positive_int, run,
-    was_interrupted,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    default_workers, non_negative_float, positive_int, run, was_interrupted,
 )
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
 from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S  # noqa: E402
@@ -80,14 +80,13 @@ def main() -> int:
     parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
                         help="back off and re-contact another face when the path leaves the pushed one's reach (on)")
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
-                        help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
+                        help=LOOKAHEAD_HELP)
     parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
                         help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
-                        help="control steps each of mpc's ride sequences spans (3)")
+                        help=MPC_HORIZON_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
-                        help="the rod's sliding friction against the box, e.g. 0.1 for a PTFE tip "
-                             "(default: the box's own, 0.5 nominal)")
+                        help=PUSHER_FRICTION_HELP)
     parser.add_argument("--workers", type=positive_int, default=default_workers(),
                         help=f"parallel search envs, threads (this machine's cores, {default_workers()}; same results)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the execution dynamics and the search (0)")

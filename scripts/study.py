@@ -28,7 +28,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from robosuite_push.cli import KEEP_ANGLE_HELP, METHOD_NAMES, SAMPLES_HELP, ArgumentParser, positive_int, run  # noqa: E402
+from robosuite_push.cli import (  # noqa: E402
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    positive_int, run,
+)
 
 
 #: What a faulted job leaves in its folder.
@@ -62,13 +65,13 @@ def main() -> int:
     parser.add_argument("--switch-faces", action=argparse.BooleanOptionalAction, default=True,
                         help="re-contact another face when the path asks (on)")
     parser.add_argument("--switch-lookahead", type=positive_int, default=None, metavar="STEPS",
-                        help="control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)")
+                        help=LOOKAHEAD_HELP)
     parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
                         help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
-                        help="control steps each of mpc's ride sequences spans (3)")
+                        help=MPC_HORIZON_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
-                        help="the rod's sliding friction against the box (default: the box's own)")
+                        help=PUSHER_FRICTION_HELP)
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
     parser.add_argument("--start-offset", nargs=3, type=float, default=None, metavar=("DX_MM", "DY_MM", "DYAW_DEG"),
                         help="move the box's start from the demo's by this much (world frame), targets unchanged")
