@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from robosuite_push.errors import InputError
-from robosuite_push.run import OUTPUT_FILES, JobSettings, stale_result
+from robosuite_push.run import OUTPUT_FILES, JobSettings, first_difference, stale_result
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -229,18 +229,16 @@ def is_finished(folder: Path) -> bool:
 
 
 def _settings_mismatch(folder: Path, settings: JobSettings) -> str | None:
-    """Why the finished result in ``folder`` is not one of ``settings`` (``None``: it is)."""
+    """Why the finished result in ``folder`` is not one of ``settings`` (``None``: it is): the
+    first setting its ``metrics.json`` records otherwise (:func:`~robosuite_push.run.first_difference`;
+    ``workers`` does not count, results do not depend on it)."""
     try:
         stored = json.loads((folder / "metrics.json").read_text()).get("settings")
     except (OSError, ValueError, AttributeError):
         return None  # not ours to judge; it is skipped like any finished result
     if not isinstance(stored, dict):
         return None
-    wanted = json.loads(json.dumps(dataclasses.asdict(settings)))
-    for key, value in wanted.items():
-        if key in stored and stored[key] != value:
-            return f"{key} {stored[key]!r} there, {value!r} asked"
-    return None
+    return first_difference(stored, json.loads(json.dumps(dataclasses.asdict(settings))))
 
 
 def _clean_partial(folder: Path) -> None:

@@ -180,15 +180,15 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)
     there = {"method": {k: v for k, v in stored["method"].items() if k not in run_state},
              "imitation": stored.get("imitation")}
-    return _first_difference(there, {"method": now["method"], "imitation": now["imitation"]}, "")
+    return first_difference(there, {"method": now["method"], "imitation": now["imitation"]}, "")
 
 
-def _first_difference(there: Any, now: Any, path: str) -> str | None:
+def first_difference(there: Any, now: Any, path: str = "") -> str | None:
     """``"path.to.field X there, Y now"`` for the first field that differs between two JSON
     trees (fields only one of them has, and :data:`RESULT_INDEPENDENT`, skipped); ``None``."""
     if isinstance(there, dict) and isinstance(now, dict):
         for key in (k for k in now if k in there and k not in RESULT_INDEPENDENT):
-            why = _first_difference(there[key], now[key], f"{path}.{key}" if path else key)
+            why = first_difference(there[key], now[key], f"{path}.{key}" if path else key)
             if why is not None:
                 return why
         return None

@@ -218,7 +218,7 @@ def test_cluster_batch_equals_serial(cluster, tiny_demo, reference, tmp_path):
 
     again = run_batch(jobs, out, address=cluster.address, progress=False)
     assert len(again.skipped) == 4 and len(again.failed) == 1
-    with pytest.raises(InputError, match="other settings \\(samples 4 there, 8 asked\\)"):
+    with pytest.raises(InputError, match="other settings \\(samples 4 there, 8 now\\)"):
         plan(cross_product([tiny_demo], ["paper"], [0], samples=8), out)
 
 
@@ -270,3 +270,15 @@ def test_runner_reports_errors_instead_of_raising(tiny_demo, tmp_path):
     assert not result["ok"] and "demo file not found" in result["error"]
     result = runner.run(str(tiny_demo), JobSettings(samples=SAMPLES), str(tmp_path / "no" / "o"))
     assert result["ok"] and is_finished(tmp_path / "no" / "o")
+
+
+def test_a_finished_result_is_judged_by_its_settings_but_not_its_workers(tmp_path):
+    """The settings a result's metrics.json records are compared field by field; ``workers``
+    changes no result, so a finished run is reused whatever it was run with."""
+    from robosuite_push.batch import _settings_mismatch
+
+    (tmp_path / "metrics.json").write_text(json.dumps({"settings": dataclasses.asdict(JobSettings(samples=4))}))
+    assert _settings_mismatch(tmp_path, JobSettings(samples=4, workers=2)) is None
+    assert _settings_mismatch(tmp_path, JobSettings(samples=8)) == "samples 4 there, 8 now"
+    assert _settings_mismatch(tmp_path, JobSettings(samples=4, pusher_friction=0.2)) == \
+        "pusher_friction None there, 0.2 now"

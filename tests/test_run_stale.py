@@ -20,7 +20,7 @@ import pytest
 from robosuite_push.batch import make_job, plan
 from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.errors import InputError
-from robosuite_push.run import JobSettings, _first_difference, run_job, stale_result
+from robosuite_push.run import JobSettings, first_difference, run_job, stale_result
 from tests.conftest import DEFAULT_DEMO, ROOT
 
 SETTINGS = JobSettings(samples=4)
@@ -104,9 +104,9 @@ def test_nothing_to_judge_by_is_not_stale(tmp_path):
 
 def test_the_first_difference_is_found_in_order():
     there = {"a": 1, "b": {"c": [1, 2], "workers": 1}, "d": {"e": 1}}
-    assert _first_difference(there, {"a": 1, "b": {"c": [1, 2], "workers": 2}, "d": {"e": 1}}, "") is None
-    assert _first_difference(there, {"a": 1, "b": {"c": [1, 3]}, "d": {"e": 2}}, "") == "b.c [1, 2] there, [1, 3] now"
-    assert _first_difference(there, {"d": None}, "x") == "x.d {…} there, None now"
+    assert first_difference(there, {"a": 1, "b": {"c": [1, 2], "workers": 2}, "d": {"e": 1}}, "") is None
+    assert first_difference(there, {"a": 1, "b": {"c": [1, 3]}, "d": {"e": 2}}, "") == "b.c [1, 2] there, [1, 3] now"
+    assert first_difference(there, {"d": None}, "x") == "x.d {…} there, None now"
 
 
 def test_a_batch_refuses_to_reuse_it(finished, tmp_path):
