@@ -22,9 +22,9 @@ SAMPLES_HELP = "the method's own: mpc 32 sequences, plan 22, paper 32, cem/cma 1
 #: ``--switch-keep-angle``'s help, its default in degrees (kept here for the same reason; a test
 #: holds it to :attr:`robosuite_push.control.faces.FaceSwitching.keep_angle`).
 KEEP_ANGLE_HELP = "the pushed face is kept while the wanted motion is within this angle of it (47)"
-#: ``--switch-lookahead``'s help (held to :data:`robosuite_push.run.SWITCH_LOOKAHEAD` by a test).
+#: ``--switch-lookahead``'s help (a test holds it to :data:`robosuite_push.run.SWITCH_LOOKAHEAD`).
 LOOKAHEAD_HELP = "control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)"
-#: ``--mpc-horizon``'s help (held to :attr:`robosuite_push.search.mpc.RideMPC.horizon` by a test).
+#: ``--mpc-horizon``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.horizon`).
 MPC_HORIZON_HELP = "control steps each of mpc's ride sequences spans (3)"
 #: ``--pusher-friction``'s help.
 PUSHER_FRICTION_HELP = ("the rod tip's sliding friction against the box, e.g. 0.1 for PTFE, drawn by the gap as the "

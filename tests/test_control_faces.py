@@ -86,14 +86,3 @@ def test_looking_keeps_the_gate_at_4_cm_per_s():
     assert FaceSwitching.looking(1) == RULE == FaceSwitching(lookahead=1, min_distance=0.002)
     assert FaceSwitching.looking(3) == FaceSwitching(lookahead=3, min_distance=0.006)
     assert FaceSwitching.looking(5).min_distance / 5 * 20 == pytest.approx(0.04)  # m/s at 20 Hz
-
-
-def test_the_scripts_help_gives_the_default_lookahead_and_mpc_horizon():
-    """``--switch-lookahead``'s and ``--mpc-horizon``'s help (kept in cli, as above) say the defaults."""
-    from robosuite_push.cli import LOOKAHEAD_HELP, MPC_HORIZON_HELP
-    from robosuite_push.run import OTHER_SWITCH_LOOKAHEAD, SWITCH_LOOKAHEAD
-    from robosuite_push.search.mpc import RideMPC
-
-    assert LOOKAHEAD_HELP.endswith(f"({SWITCH_LOOKAHEAD['mpc']} with mpc, {OTHER_SWITCH_LOOKAHEAD} with the others)")
-    assert SWITCH_LOOKAHEAD == {"mpc": 1}  # the help names mpc alone
-    assert MPC_HORIZON_HELP.endswith(f"({RideMPC.horizon})")

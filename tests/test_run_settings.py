@@ -59,3 +59,12 @@ def test_the_mpc_horizon_reaches_the_planner_only():
     assert make_method("mpc", 16, mpc_horizon=5) == RideMPC(samples=16, horizon=5)
     assert make_method("mpc").horizon == RideMPC().horizon == 3
     assert make_method("paper", mpc_horizon=5) == make_method("paper")
+
+
+def test_the_scripts_help_gives_the_default_lookahead():
+    """``--switch-lookahead``'s help (kept in cli, so ``--help`` imports no robosuite) says the defaults."""
+    from robosuite_push.cli import LOOKAHEAD_HELP
+    from robosuite_push.run import OTHER_SWITCH_LOOKAHEAD, SWITCH_LOOKAHEAD
+
+    assert LOOKAHEAD_HELP.endswith(f"({SWITCH_LOOKAHEAD['mpc']} with mpc, {OTHER_SWITCH_LOOKAHEAD} with the others)")
+    assert SWITCH_LOOKAHEAD == {"mpc": 1}  # the help names mpc alone

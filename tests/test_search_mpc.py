@@ -118,3 +118,10 @@ def test_an_interrupted_run_resumes_with_its_plan(tmp_path, make):
     assert load_checkpoint(checkpoint).step == 41  # written after the first push, then at the interrupt
     resumed = imitate(demo.env_info, targets, make(), config, progress=False, checkpoint=checkpoint, resume=True)
     assert np.array_equal(resumed.states, full.states) and np.array_equal(resumed.actions, full.actions)
+
+
+def test_the_scripts_help_gives_the_default_horizon():
+    """``--mpc-horizon``'s help (kept in cli, so ``--help`` imports no robosuite) says RideMPC's."""
+    from robosuite_push.cli import MPC_HORIZON_HELP
+
+    assert MPC_HORIZON_HELP.endswith(f"({RideMPC.horizon})")

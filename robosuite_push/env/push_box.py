@@ -349,9 +349,9 @@ class PushBox(ManipulationEnv):
         self.box_body_id = model.body_name2id(self.box.root_body)
         self.box_geom_id = model.geom_name2id(self.box.name + "_g0")
         self.table_geom_id = model.geom_name2id("table_collision")
-        #: the rod's collision geom (its tip, when ``pusher_friction`` gives it one), or -1
-        self.rod_geom_id = next((g for g in range(model._model.ngeom)
-                                 if model._model.geom(g).name.endswith("rod_collision")), -1)
+        #: the rod's collision geom (its tip, when ``pusher_friction`` gives it one); -1 for a gripper without one
+        rod = self.robots[0].gripper["right"].naming_prefix + "rod_collision"
+        self.rod_geom_id = model.geom_name2id(rod) if rod in model.geom_names else -1
         joint_id = model.joint_name2id(self.box.joints[0])
         self.box_qpos_adr = int(model.jnt_qposadr[joint_id])
         self.box_qvel_adr = int(model.jnt_dofadr[joint_id])
