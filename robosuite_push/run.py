@@ -21,7 +21,7 @@ import h5py
 from robosuite_push.config import GapConfig
 from robosuite_push.control.faces import FaceSwitching
 from robosuite_push.demo.io import Demo, read_demo, write_demo
-from robosuite_push.env.execution import make_execution_env
+from robosuite_push.env.execution import make_execution_env, perturbed_parameters
 from robosuite_push.env.factory import unwrap
 from robosuite_push.env.model_xml import execution_model_xml
 from robosuite_push.errors import InputError
@@ -159,8 +159,10 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     the ones this code builds from ``settings``, field by field where both have the field, but
     for what the method fills in as it runs (its ``carried`` fields). So a default that changed
     after the result was made (what ``auto`` resolves to, a planner's horizon) is caught, though
-    the folder's name and the settings are the same. So is a run with a rod tip
-    (``pusher_friction``) whose execution env kept the tip's friction nominal, as before stop 33.
+    the folder's name and the settings are the same. So is a run whose gap drew fewer
+    parameters than today's gap draws for its settings
+    (:func:`~robosuite_push.env.execution.perturbed_parameters`): a rod tip's friction was
+    kept nominal before stop 33.
     """
     try:
         with h5py.File(Path(folder) / "result.hdf5", "r") as f:
@@ -172,9 +174,11 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
         return None
     if not isinstance(stored, dict) or not isinstance(stored.get("method"), dict):
         return None
-    if (settings.pusher_friction is not None and isinstance(dynamics, dict) and dynamics.get("gap")
-            and "rod_friction" not in dynamics.get("drawn", {})):
-        return "execution_dynamics: the rod tip's friction was not drawn (made before the gap perturbed it, stop 33)"
+    if isinstance(dynamics, dict) and dynamics.get("gap"):
+        drawn = dynamics.get("drawn") or {}
+        missing = [name for name in perturbed_parameters(settings.pusher_friction is not None) if name not in drawn]
+        if missing:
+            return f"execution_dynamics: the gap that made it did not draw {', '.join(missing)}"
     method, config = settings.search()
     now = json.loads(json.dumps(search_config(method, config, settings)))
     run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)

@@ -8,7 +8,7 @@ from robosuite.wrappers import DomainRandomizationWrapper
 
 from robosuite_push.config import GapConfig
 from robosuite_push.control.ik import Push, face_frame, push_action
-from robosuite_push.env.execution import apply_dynamics, make_execution_env, read_dynamics
+from robosuite_push.env.execution import apply_dynamics, make_execution_env, perturbed_parameters, read_dynamics
 from robosuite_push.env.factory import env_info, make_env, unwrap
 from tests.conftest import box_at
 from tests.test_control_ik import approach
@@ -26,6 +26,7 @@ def test_draw_is_seeded_within_range_and_differs_from_nominal(info):
     other = make_execution_env(info, GapConfig(0.3, 0.3), seed=5)[1]
     assert dyn["drawn"] == again["drawn"] and dyn["drawn"] != other["drawn"]
     assert dyn["drawn"] == read_dynamics(env)
+    assert list(dyn["factors"]) == list(perturbed_parameters(tipped=False))  # each one drawn, no other
     for key, factor in dyn["factors"].items():
         assert 0.7 <= factor <= 1.3 and factor != 1.0, key
     # The global numpy random state is left alone.
@@ -70,6 +71,7 @@ def test_a_rod_tip_is_perturbed_too_and_leaves_the_other_draws_alone(info):
     _, bare = make_execution_env(info, GapConfig(), seed=6)
     env, tipped = make_execution_env({**info, "pusher_friction": 0.2}, GapConfig(), seed=6)
     assert "rod_friction" not in bare["drawn"]
+    assert list(tipped["factors"]) == list(perturbed_parameters(tipped=True))
     assert tipped["nominal"]["rod_friction"][0] == 0.2
     assert 0.7 <= tipped["factors"]["rod_friction"] <= 1.3 and tipped["factors"]["rod_friction"] != 1.0
     assert {k: v for k, v in tipped["drawn"].items() if k != "rod_friction"} == bare["drawn"]

@@ -85,7 +85,18 @@ def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
         dynamics = json.loads(group.attrs["execution_dynamics"])
         del dynamics["drawn"]["rod_friction"]
         group.attrs["execution_dynamics"] = json.dumps(dynamics)
-    assert stale_result(folder, tipped).startswith("execution_dynamics: the rod tip's friction was not drawn")
+    assert stale_result(folder, tipped) == "execution_dynamics: the gap that made it did not draw rod_friction"
+
+
+def test_a_result_whose_gap_drew_less_than_todays_is_caught(finished, tmp_path):
+    """The rule is the gap's own list of what it draws, not a case per parameter."""
+    folder = copy_with(finished[1], tmp_path / "older", lambda c: None)
+    with h5py.File(folder / "result.hdf5", "r+") as f:
+        group = f["data/demo_1"]
+        dynamics = json.loads(group.attrs["execution_dynamics"])
+        del dynamics["drawn"]["table_friction"], dynamics["drawn"]["box_mass"]
+        group.attrs["execution_dynamics"] = json.dumps(dynamics)
+    assert stale_result(folder, SETTINGS) == "execution_dynamics: the gap that made it did not draw box_mass, table_friction"
 
 
 def test_fields_only_one_side_has_are_not_judged(finished, tmp_path):

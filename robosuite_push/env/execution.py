@@ -42,9 +42,16 @@ def has_tip(env) -> bool:
     return unwrap(env).pusher_friction is not None
 
 
+def perturbed_parameters(tipped: bool) -> tuple[str, ...]:
+    """Names of the dynamics parameters the gap draws, for a rod with a tip (``tipped``) or
+    without: the keys :func:`read_dynamics` records beside the derived ``contact_friction``.
+    A result whose drawn dynamics lack one of them was made by an older gap."""
+    return ("box_mass", "box_friction", "table_friction") + (("rod_friction",) if tipped else ())
+
+
 def read_dynamics(env) -> dict[str, Any]:
-    """The dynamics parameters the gap perturbs, as JSON-able values (SI units);
-    ``rod_friction`` only for a rod with a tip (:func:`has_tip`)."""
+    """The dynamics parameters the gap perturbs (:func:`perturbed_parameters`), as JSON-able
+    values (SI units), and the box–table ``contact_friction`` they make."""
     env = unwrap(env)
     model = env.sim.model
     dynamics = {
@@ -133,6 +140,6 @@ def make_execution_env(
 
 
 def _factors(nominal: dict[str, Any], drawn: dict[str, Any]) -> dict[str, Any]:
-    keys = ("box_friction", "table_friction", "rod_friction")
-    return {"box_mass": drawn["box_mass"] / nominal["box_mass"],
-            **{key: drawn[key][0] / nominal[key][0] for key in keys if key in nominal}}
+    """Drawn over nominal for each perturbed parameter (a friction by its sliding coefficient)."""
+    return {key: (drawn[key] / nominal[key] if key == "box_mass" else drawn[key][0] / nominal[key][0])
+            for key in perturbed_parameters("rod_friction" in nominal)}
