@@ -66,6 +66,8 @@ class JobSettings:
         horizon: control steps each candidate of ``paper``, ``cem`` and ``cma`` is scored over.
         mpc_horizon: control steps each of ``mpc``'s ride sequences spans (``None``: its own, 3,
             :class:`~robosuite_push.search.mpc.RideMPC`; 10 was the default until d96dc1a).
+        mpc_decay: fraction of the box's error to the path ``mpc``'s aims leave a control step on,
+            in [0, 1) (``None``: its own, 0.7, :attr:`~robosuite_push.search.mpc.RideMPC.decay`).
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
@@ -91,6 +93,7 @@ class JobSettings:
     gap: str = "default"
     horizon: int = 1
     mpc_horizon: int | None = None
+    mpc_decay: float | None = None
     steer_gain: float = 0.0
     w_l: float = 100.0
     w_v: float = 0.05
@@ -117,13 +120,16 @@ class JobSettings:
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
         if self.switch_keep_angle is not None and not 45.0 < self.switch_keep_angle < 180.0:
             raise InputError(f"--switch-keep-angle: must be above 45 and below 180 degrees, got {self.switch_keep_angle}")
+        if self.mpc_decay is not None and not 0.0 <= self.mpc_decay < 1.0:
+            raise InputError(f"--mpc-decay: must be in [0, 1), got {self.mpc_decay}")
         if self.pusher_friction is not None and not 0.0 <= self.pusher_friction < float("inf"):
             raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
 
     def search(self) -> tuple[Method, ImitationConfig]:
         """The run's search method (``auto`` resolved) and its configuration."""
-        method = make_method(self.method, self.samples, self.force_cost, self.pusher_friction, self.mpc_horizon)
+        method = make_method(self.method, self.samples, self.force_cost, self.pusher_friction, self.mpc_horizon,
+                             self.mpc_decay)
         return method, self.imitation_config(method.name)
 
     def imitation_config(self, method: str) -> ImitationConfig:

@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    SAMPLES_HELP, ArgumentParser,
     positive_int, run,
 )
 
@@ -55,6 +56,8 @@ def main() -> int:
                           help=KEEP_ANGLE_HELP)
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                           help=MPC_HORIZON_HELP)
+    settings.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
+                          help=MPC_DECAY_HELP)
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                           help=PUSHER_FRICTION_HELP)
     settings.add_argument("--workers", type=positive_int, default=None,
@@ -77,7 +80,8 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "switch_lookahead", "switch_keep_angle", "mpc_horizon", "pusher_friction", "workers", "gap", "baseline")
+              "switch_lookahead", "switch_keep_angle", "mpc_horizon", "mpc_decay", "pusher_friction", "workers", "gap",
+              "baseline")
              if getattr(args, name) is not None}
     if args.jobs:
         if args.demo or args.method or args.seed:

@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    SAMPLES_HELP, ArgumentParser,
     default_workers, non_negative_float, positive_int, run, was_interrupted,
 )
 from robosuite_push.demo.from_video import add_video_options, given_video_options, video_demo  # noqa: E402
@@ -85,6 +86,8 @@ def main() -> int:
                         help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
+    parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
+                        help=MPC_DECAY_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help=PUSHER_FRICTION_HELP)
     parser.add_argument("--workers", type=positive_int, default=default_workers(),
@@ -122,7 +125,7 @@ def main() -> int:
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
                            switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
-                           mpc_horizon=args.mpc_horizon,
+                           mpc_horizon=args.mpc_horizon, mpc_decay=args.mpc_decay,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     source = Path(args.from_video or args.demo or DEFAULT_DEMO)
     out = Path(args.out) if args.out else ROOT / "out" / f"{source.stem}_{args.method}_s{args.seed}"

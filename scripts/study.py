@@ -29,7 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP, SAMPLES_HELP, ArgumentParser,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    SAMPLES_HELP, ArgumentParser,
     positive_int, run,
 )
 
@@ -70,6 +71,8 @@ def main() -> int:
                         help=KEEP_ANGLE_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
+    parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
+                        help=MPC_DECAY_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help=PUSHER_FRICTION_HELP)
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
@@ -128,11 +131,13 @@ def main() -> int:
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                         pusher_friction=args.pusher_friction,
-                        mpc_horizon=args.mpc_horizon if method in ("auto", "mpc") else None)
+                        mpc_horizon=args.mpc_horizon if method in ("auto", "mpc") else None,
+                        mpc_decay=args.mpc_decay if method in ("auto", "mpc") else None)
                     tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.switch_lookahead is None else f"_la{settings.switch_lookahead}"
                     tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
+                    tag += "" if settings.mpc_decay is None else f"_md{settings.mpc_decay:g}"
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
                     tag += "" if args.start_offset is None else "_start{:g},{:g},{:g}".format(*args.start_offset)
                     folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"

@@ -61,6 +61,21 @@ def test_the_mpc_horizon_reaches_the_planner_only():
     assert make_method("paper", mpc_horizon=5) == make_method("paper")
 
 
+def test_the_mpc_decay_reaches_the_planner_only():
+    """``--mpc-decay`` sets how fast ``mpc``'s aims close the box's error; nothing else has one."""
+    assert make_method("auto", mpc_decay=0.5) == RideMPC(decay=0.5)
+    assert make_method("mpc", 16, mpc_horizon=5, mpc_decay=0.0) == RideMPC(samples=16, horizon=5, decay=0.0)
+    assert make_method("paper", mpc_decay=0.5) == make_method("paper")
+    assert JobSettings(mpc_decay=0.5).search()[0].decay == 0.5
+
+
+@pytest.mark.parametrize("decay", [1.0, -0.1, float("nan")])
+def test_a_decay_outside_zero_to_one_is_refused(decay):
+    """An aim that keeps all of the error (1) or more would never close on the path."""
+    with pytest.raises(InputError, match=r"--mpc-decay: must be in \[0, 1\)"):
+        JobSettings(mpc_decay=decay)
+
+
 def test_the_scripts_help_gives_the_default_lookahead():
     """``--switch-lookahead``'s help (kept in cli, so ``--help`` imports no robosuite) says the defaults."""
     from robosuite_push.cli import LOOKAHEAD_HELP

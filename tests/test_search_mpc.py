@@ -125,3 +125,9 @@ def test_the_scripts_help_gives_the_default_horizon():
     from robosuite_push.cli import MPC_HORIZON_HELP
 
     assert MPC_HORIZON_HELP.endswith(f"({RideMPC.horizon})")
+
+
+def test_the_scripts_help_gives_the_default_decay():
+    from robosuite_push.cli import MPC_DECAY_HELP
+
+    assert MPC_DECAY_HELP.endswith(f"({RideMPC.decay})")

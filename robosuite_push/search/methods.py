@@ -355,24 +355,26 @@ AUTO_METHOD = "mpc"
 
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
-                pusher_friction: float | None = None, mpc_horizon: int | None = None) -> Method:
+                pusher_friction: float | None = None, mpc_horizon: int | None = None,
+                mpc_decay: float | None = None) -> Method:
     """A method by its ``--method`` name, with ``samples`` evaluations per step (default:
     :data:`DEFAULT_SAMPLES`) and ``force_cost`` (m/N) added to each candidate's cost (force
     pushes only). ``pusher_friction``: the rod's friction
     against the box if it is set (see ``PushBox``); CEM's and CMA-ES's push angle then stays
     inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``.
-    ``mpc_horizon``: the steps each of ``mpc``'s sequences spans (``None``: its own).
+    ``mpc_horizon``: the steps each of ``mpc``'s sequences spans, ``mpc_decay`` the fraction of
+    the box's error its aims leave a step on (``None``: its own).
     ``"auto"`` is :data:`AUTO_METHOD`."""
     cls = METHODS[AUTO_METHOD if name == "auto" else name]
     if cls is ConstantPush:
         return cls()
     if cls is RideMPC:  # samples: sequences per step, over at most its two rounds
-        horizon = {} if mpc_horizon is None else {"horizon": mpc_horizon}
+        given = {key: value for key, value in (("horizon", mpc_horizon), ("decay", mpc_decay)) if value is not None}
         if not samples:
-            return RideMPC(**horizon)
+            return RideMPC(**given)
         iterations = min(RideMPC.iterations, samples)
         return RideMPC(samples=samples, iterations=iterations, elites=min(RideMPC.elites, samples // iterations),
-                       **horizon)
+                       **given)
     if cls is PushPlanner:  # samples: candidates per step, as contact offsets at every depth (+ the slants)
         planner = PushPlanner()
         if not samples:
