@@ -121,7 +121,7 @@ def main() -> int:
     jobs = []
     for demo in args.demos:
         for method in args.methods:
-            searched = method in ("cem", "cma")
+            searched, planned = method in ("cem", "cma"), method in ("auto", "mpc")
             for samples in ([1] if method == "baseline" else (args.samples or [DEFAULT_SAMPLES.get(method)])):
                 for seed in args.seeds:
                     settings = JobSettings(
@@ -131,8 +131,8 @@ def main() -> int:
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                         pusher_friction=args.pusher_friction,
-                        mpc_horizon=args.mpc_horizon if method in ("auto", "mpc") else None,
-                        mpc_decay=args.mpc_decay if method in ("auto", "mpc") else None)
+                        mpc_horizon=args.mpc_horizon if planned else None,
+                        mpc_decay=args.mpc_decay if planned else None)
                     tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.switch_lookahead is None else f"_la{settings.switch_lookahead}"
                     tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
