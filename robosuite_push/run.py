@@ -67,7 +67,7 @@ class JobSettings:
         mpc_horizon: control steps each of ``mpc``'s ride sequences spans (``None``: its own, 3,
             :class:`~robosuite_push.search.mpc.RideMPC`; 10 was the default until d96dc1a).
         mpc_decay: fraction of the box's error to the path ``mpc``'s aims leave a control step on,
-            in [0, 1) (``None``: its own, 0.7, :attr:`~robosuite_push.search.mpc.RideMPC.decay`).
+            in [0, 1) (``None``: its own, 0.5, :attr:`~robosuite_push.search.mpc.RideMPC.decay`; 0.7 until stop 35).
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
