@@ -45,7 +45,7 @@ from robosuite_push.env.factory import CONTROL_FREQ, unwrap
 from robosuite_push.env.lean_step import LeanStepper
 from robosuite_push.env.pusher import ROD_FRICTION
 from robosuite_push.errors import InputError, SimulationFault, check_interrupt
-from robosuite_push.metrics import pre_push_motion, summary
+from robosuite_push.metrics import pre_push_motion, recontact_motion, summary
 from robosuite_push.outputs.checkpoint import CHECKPOINT_EVERY_S, read_checkpoint, write_checkpoint
 from robosuite_push.phases import PhaseTimer
 from robosuite_push.policy import (ImitationConfig, VideoImitationPolicy, dominant_push_axis, steer_targets,
@@ -290,6 +290,8 @@ def imitate(
     first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
     infeasible = _infeasible_steps(env_info, achieved, target_poses, a["push_axes"], pushes)
     metrics.update(pre_push_motion(achieved[first], np.asarray(env_info["box_init_pose"], dtype=float)))
+    metrics.update(_recontact_motion(run.states, a["action_index"], a["push_axes"], policy.start_axis, achieved,
+                                     exe.box_qpos_adr))
     wall = run.elapsed + time.perf_counter() - start
     times = phases.merged(policy.phases)
     times["other"] += wall - sum(times.values())  # what no phase above took
@@ -348,6 +350,17 @@ def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: n
     last = len(targets) - 1
     return int(sum(not wanted_motion_feasible(achieved[i], targets[min(i + _WANTED_AHEAD, last)], int(push_axes[i]),
                                               scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))
+
+
+def _recontact_motion(states: list[np.ndarray], action_index: np.ndarray, push_axes: np.ndarray, start_axis: int,
+                      achieved: np.ndarray, box_qpos_adr: int) -> dict[str, float | int]:
+    """:func:`~robosuite_push.metrics.recontact_motion` of a run: for each push on a face other
+    than the push before it's (or the start's), the box after that push, ``achieved[i]``, and
+    before this one, from the execution env's recorded state (flattened ``[time, qpos, …]``)
+    before its action ``action_index[i]``."""
+    changed = np.flatnonzero(push_axes != np.concatenate([[start_axis], push_axes[:-1]]))
+    before = np.array([states[action_index[i]][1 + box_qpos_adr:1 + box_qpos_adr + 7] for i in changed]).reshape(-1, 7)
+    return recontact_motion(achieved[changed], before)
 
 
 @dataclass(frozen=True)

@@ -148,6 +148,22 @@ def test_recontact_leaves_the_box_and_the_clock_alone(l_turn_runs):
     assert replay_actions(result).max() <= 1e-6
 
 
+def test_recontact_motion_is_the_box_between_two_faces_pushes(l_turn_runs):
+    """metrics.json's re-contact motion is the box's travel from the state after the last push
+    on a face to the state before the first push on the next, read back from the result's states."""
+    (switched, result), (one_face, _) = l_turn_runs[True], l_turn_runs[False]
+    assert one_face["recontacts"] == 0 and one_face["recontact_motion_mm_max"] == 0.0
+    index, axes = result.datasets["push/action_index"], result.datasets["push/face_axis"]
+    changed = np.nonzero(np.diff(axes))[0] + 1
+    assert switched["recontacts"] == len(changed) == switched["face_switches"] >= 1
+    env = make_env(result.env_info)
+    box_q = env.sim.model.jnt_qposadr[env.sim.model.joint_name2id(env.box.joints[0])]
+    xy = result.states[:, 1 + box_q:1 + box_q + 2]
+    moved = 1000 * np.linalg.norm(xy[index[changed]] - xy[index[changed - 1] + 1], axis=1)
+    assert switched["recontact_motion_mm_mean"] == pytest.approx(moved.mean(), abs=1e-9)
+    assert switched["recontact_motion_mm_max"] == pytest.approx(moved.max(), abs=1e-9)
+
+
 def test_a_low_friction_pusher_follows_the_s_curve_closer(tmp_path):
     """The S-curve moves the contact along the face from one side to the other; a rod that
     grips (μ 0.5) drags the box out of each turn as it slides, a PTFE-like tip (μ 0.15) does

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
-from robosuite_push.metrics import pose_cost, position_errors, quaternion_differences, summary, yaw_errors
+from robosuite_push.metrics import (
+    pose_cost, position_errors, quaternion_differences, recontact_motion, summary, yaw_errors,
+)
 
 
 def poses(xy: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -69,3 +72,13 @@ def test_track_errors_split_the_offset_along_and_across_the_motion():
     resting = poses(np.zeros((5, 2)), np.zeros(5))
     s = summary(resting, resting)
     assert s["mean_cross_track_error_cm"] is None and s["mean_along_track_error_cm"] is None
+
+
+def test_recontact_motion_is_the_planar_travel_in_mm():
+    after = np.array([[0.0, 0.0, 0.05, 1, 0, 0, 0], [0.1, 0.2, 0.05, 1, 0, 0, 0]])
+    before = after.copy()
+    before[0, :3] += [0.003, 0.004, 0.01]  # 5 mm across the table; height does not count
+    m = recontact_motion(after, before)
+    assert m == {"recontacts": 2, "recontact_motion_mm_mean": pytest.approx(2.5), "recontact_motion_mm_max": pytest.approx(5.0)}
+    assert recontact_motion(np.zeros((0, 7)), np.zeros((0, 7))) == {
+        "recontacts": 0, "recontact_motion_mm_mean": 0.0, "recontact_motion_mm_max": 0.0}
