@@ -49,6 +49,18 @@ def _track_split(ms: list[dict]) -> tuple[float, float] | None:
     return tuple(float(x) for x in np.mean(split, axis=0)) if split else None
 
 
+def _recontact_motion(ms: list[dict]) -> tuple[float, float] | None:
+    """The box's travel while the rod changed face (metrics.json's ``recontact_motion_mm_*``):
+    the mean over every re-contact of the runs that report it, and the largest, mm; ``None`` if
+    none re-contacted (or the runs predate the figure)."""
+    ms = [m for m in ms if m.get("recontacts")]
+    if not ms:
+        return None
+    count = sum(m["recontacts"] for m in ms)
+    return (sum(m["recontact_motion_mm_mean"] * m["recontacts"] for m in ms) / count,
+            max(m["recontact_motion_mm_max"] for m in ms))
+
+
 def main() -> int:
     parser = ArgumentParser(prog="study.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--demos", nargs="+", default=[str(ROOT / "demos" / "default.hdf5")], help="demo files")
@@ -177,13 +189,13 @@ def main() -> int:
 
     lines = ["| demo | method | evals/step | horizon | seeds | mean position error (cm) | along / across track (cm) "
              "| mean yaw error (°) | mean quat. diff. | final error (cm) | pre-push, max (mm) | infeasible steps "
-             "| face switches | wall time (s) | faulted |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| face switches | re-contact motion, mean / max (mm) | wall time (s) | faulted |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     table = []
     for (demo, method, samples), ms in rows.items():
         faulted = faults.get((demo, method, samples), 0)
         if not ms:
-            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | | | {faulted} |")
+            lines.append(f"| {demo} | {method} | {samples or 'default'} | | 0 | | | | | | | | | | | {faulted} |")
             table.append({"demo": demo, "method": method, "samples": samples, "seeds": 0, "faulted": faulted})
             continue
         pos = np.array([m["mean_position_error_cm"] for m in ms])
@@ -196,13 +208,15 @@ def main() -> int:
         pre_push = max(m.get("pre_push_displacement_mm", np.nan) for m in ms)
         infeasible = np.mean([m.get("infeasible_steps", np.nan) for m in ms])
         switches = np.mean([m.get("face_switches", np.nan) for m in ms])  # re-contacts on another face
+        recontact = _recontact_motion(ms)
         ran = sorted({m["method"] for m in ms})  # what "auto" chose
         shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
         evals = "—" if method == "baseline" else "/".join(str(n) for n in sorted({m["samples"] for m in ms}))
         split = "—" if track is None else "{:.3f} / {:.3f}".format(*track)
         lines.append(f"| {demo} | {shown} | {evals} | {horizon} | {len(ms)} | {pos.mean():.3f} ± {pos.std():.3f} "
                      f"| {split} | {yaw.mean():.3f} | {quat.mean():.1e} | {final.mean():.3f} | {pre_push:.3f} "
-                     f"| {infeasible:.1f} | {switches:.1f} | {wall.mean():.1f} | {faulted} |")
+                     f"| {infeasible:.1f} | {switches:.1f} | {'—' if recontact is None else '{:.2f} / {:.2f}'.format(*recontact)} "
+                     f"| {wall.mean():.1f} | {faulted} |")
         table.append({"demo": demo, "method": method, "samples": samples, "horizon": horizon, "seeds": len(ms),
                       "mean_position_error_cm": pos.mean(), "std_position_error_cm": pos.std(),
                       "mean_yaw_error_deg": yaw.mean(), "mean_quaternion_difference": quat.mean(),
@@ -210,6 +224,8 @@ def main() -> int:
                       "per_seed_position_error_cm": pos.tolist(), "faulted": faulted,
                       "methods_run": ran, "pre_push_displacement_mm_max": pre_push,
                       "infeasible_steps_mean": infeasible, "face_switches_mean": switches,
+                      "recontact_motion_mm_mean": None if recontact is None else recontact[0],
+                      "recontact_motion_mm_max": None if recontact is None else recontact[1],
                       "mean_along_track_error_cm": None if track is None else track[0],
                       "mean_cross_track_error_cm": None if track is None else track[1]})
     command = "python scripts/study.py " + " ".join(sys.argv[1:])
