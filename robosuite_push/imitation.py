@@ -290,8 +290,9 @@ def imitate(
     first = int(pushes[0]) if len(pushes) else steps  # the box's pose before its first push
     infeasible = _infeasible_steps(env_info, achieved, target_poses, a["push_axes"], pushes)
     metrics.update(pre_push_motion(achieved[first], np.asarray(env_info["box_init_pose"], dtype=float)))
-    metrics.update(_recontact_motion(run.states, a["action_index"], a["push_axes"], policy.start_axis, achieved,
-                                     exe.box_qpos_adr))
+    # the pushes on another face than the push before's (the first's: the start's), each after a re-contact
+    changed = np.flatnonzero(a["push_axes"] != np.concatenate([[policy.start_axis], a["push_axes"][:-1]]))
+    metrics.update(_recontact_motion(run.states, a["action_index"][changed], achieved[changed], exe.box_qpos_adr))
     wall = run.elapsed + time.perf_counter() - start
     times = phases.merged(policy.phases)
     times["other"] += wall - sum(times.values())  # what no phase above took
@@ -300,7 +301,7 @@ def imitate(
         approach_steps=run.approach_steps,
         rest_steps=int(a["held"].sum()),
         infeasible_steps=infeasible,
-        face_switches=int(np.count_nonzero(np.diff(np.concatenate([[policy.start_axis], a["push_axes"]])))),
+        face_switches=len(changed),
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
         wall_time_s=wall,
@@ -352,15 +353,13 @@ def _infeasible_steps(env_info: dict[str, Any], achieved: np.ndarray, targets: n
                                               scene.box_size, mu, _WANTED_AHEAD / CONTROL_FREQ) for i in pushes))
 
 
-def _recontact_motion(states: list[np.ndarray], action_index: np.ndarray, push_axes: np.ndarray, start_axis: int,
-                      achieved: np.ndarray, box_qpos_adr: int) -> dict[str, float | int]:
-    """:func:`~robosuite_push.metrics.recontact_motion` of a run: for each push on a face other
-    than the push before it's (or the start's), the box after that push, ``achieved[i]``, and
-    before this one, from the execution env's recorded state (flattened ``[time, qpos, …]``)
-    before its action ``action_index[i]``."""
-    changed = np.flatnonzero(push_axes != np.concatenate([[start_axis], push_axes[:-1]]))
-    before = np.array([states[action_index[i]][1 + box_qpos_adr:1 + box_qpos_adr + 7] for i in changed]).reshape(-1, 7)
-    return recontact_motion(achieved[changed], before)
+def _recontact_motion(states: list[np.ndarray], action_index: np.ndarray, after_push: np.ndarray,
+                      box_qpos_adr: int) -> dict[str, float]:
+    """:func:`~robosuite_push.metrics.recontact_motion` of a run's pushes that follow a re-contact:
+    the box after the push before each, ``after_push`` (K, 7), and before it, from the execution
+    env's recorded state (flattened ``[time, qpos, …]``) before its action ``action_index`` (K,)."""
+    before = np.array([states[k][1 + box_qpos_adr:1 + box_qpos_adr + 7] for k in action_index]).reshape(-1, 7)
+    return recontact_motion(after_push, before)
 
 
 @dataclass(frozen=True)

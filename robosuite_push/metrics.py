@@ -80,16 +80,16 @@ def pre_push_motion(before: np.ndarray, start: np.ndarray) -> dict[str, float]:
     }
 
 
-def recontact_motion(after_push: np.ndarray, before_push: np.ndarray) -> dict[str, float | int]:
+def recontact_motion(after_push: np.ndarray, before_push: np.ndarray) -> dict[str, float]:
     """How far the box moved in the table plane while the rod changed face: from its pose after
     the last push on the old face, ``after_push`` (K, 7), to its pose at the first push on the
     new one, ``before_push`` (K, 7), one row per re-contact. The rod is off the box then, so
     what moves it is what the last push left it: its slide, and the rod's own run-on in the
-    back-off's first control step. No push plans for it. Millimetres, for people; zeros if
-    there was no re-contact."""
+    back-off's first control step. No push plans for it. Millimetres, for people: the mean and
+    the largest over the K re-contacts (a run's ``face_switches``), zeros if there was none."""
     moved = 1000 * np.linalg.norm(np.asarray(before_push, dtype=float)[:, :2] - np.asarray(after_push, dtype=float)[:, :2],
                                   axis=1)
-    return {"recontacts": int(len(moved)), "recontact_motion_mm_mean": float(moved.mean()) if len(moved) else 0.0,
+    return {"recontact_motion_mm_mean": float(moved.mean()) if len(moved) else 0.0,
             "recontact_motion_mm_max": float(moved.max()) if len(moved) else 0.0}
 
 

@@ -53,11 +53,11 @@ def _recontact_motion(ms: list[dict]) -> tuple[float, float] | None:
     """The box's travel while the rod changed face (metrics.json's ``recontact_motion_mm_*``):
     the mean over every re-contact of the runs that report it, and the largest, mm; ``None`` if
     none re-contacted (or the runs predate the figure)."""
-    ms = [m for m in ms if m.get("recontacts")]
+    ms = [m for m in ms if m.get("face_switches") and "recontact_motion_mm_mean" in m]  # one re-contact a switch
     if not ms:
         return None
-    count = sum(m["recontacts"] for m in ms)
-    return (sum(m["recontact_motion_mm_mean"] * m["recontacts"] for m in ms) / count,
+    count = sum(m["face_switches"] for m in ms)
+    return (sum(m["recontact_motion_mm_mean"] * m["face_switches"] for m in ms) / count,
             max(m["recontact_motion_mm_max"] for m in ms))
 
 

@@ -152,10 +152,10 @@ def test_recontact_motion_is_the_box_between_two_faces_pushes(l_turn_runs):
     """metrics.json's re-contact motion is the box's travel from the state after the last push
     on a face to the state before the first push on the next, read back from the result's states."""
     (switched, result), (one_face, _) = l_turn_runs[True], l_turn_runs[False]
-    assert one_face["recontacts"] == 0 and one_face["recontact_motion_mm_max"] == 0.0
+    assert one_face["face_switches"] == 0 and one_face["recontact_motion_mm_max"] == 0.0
     index, axes = result.datasets["push/action_index"], result.datasets["push/face_axis"]
     changed = np.nonzero(np.diff(axes))[0] + 1
-    assert switched["recontacts"] == len(changed) == switched["face_switches"] >= 1
+    assert switched["face_switches"] == len(changed) >= 1
     env = make_env(result.env_info)
     box_q = env.sim.model.jnt_qposadr[env.sim.model.joint_name2id(env.box.joints[0])]
     xy = result.states[:, 1 + box_q:1 + box_q + 2]

@@ -79,6 +79,6 @@ def test_recontact_motion_is_the_planar_travel_in_mm():
     before = after.copy()
     before[0, :3] += [0.003, 0.004, 0.01]  # 5 mm across the table; height does not count
     m = recontact_motion(after, before)
-    assert m == {"recontacts": 2, "recontact_motion_mm_mean": pytest.approx(2.5), "recontact_motion_mm_max": pytest.approx(5.0)}
+    assert m == {"recontact_motion_mm_mean": pytest.approx(2.5), "recontact_motion_mm_max": pytest.approx(5.0)}
     assert recontact_motion(np.zeros((0, 7)), np.zeros((0, 7))) == {
-        "recontacts": 0, "recontact_motion_mm_mean": 0.0, "recontact_motion_mm_max": 0.0}
+        "recontact_motion_mm_mean": 0.0, "recontact_motion_mm_max": 0.0}

@@ -28,8 +28,7 @@ def test_the_table_counts_face_switches_from_the_runs(tmp_path):
     assert len(cells) == len(columns)
     assert float(cells[columns.index("face switches")]) == round(row["face_switches_mean"], 1)
     assert float(cells[columns.index("infeasible steps")]) == round(row["infeasible_steps_mean"], 1)
-    count = sum(m["recontacts"] for m in runs)
-    assert count == sum(m["face_switches"] for m in runs)
-    assert row["recontact_motion_mm_mean"] == sum(m["recontact_motion_mm_mean"] * m["recontacts"] for m in runs) / count
+    count = sum(m["face_switches"] for m in runs)
+    assert row["recontact_motion_mm_mean"] == sum(m["recontact_motion_mm_mean"] * m["face_switches"] for m in runs) / count
     assert cells[columns.index("re-contact motion, mean / max (mm)")] == "{:.2f} / {:.2f}".format(
         row["recontact_motion_mm_mean"], max(m["recontact_motion_mm_max"] for m in runs))
