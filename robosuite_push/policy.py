@@ -36,7 +36,7 @@ import numpy as np
 
 from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath
-from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis
+from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
 from robosuite_push.control.rest import RestGate, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
@@ -353,10 +353,16 @@ class VideoImitationPolicy:
 
     def _recontact(self, i: int, box_pose: np.ndarray, face: int) -> Iterator[np.ndarray]:
         """From the pushed face to behind ``face``, closed loop (the box untouched, the ghost
-        waiting at target ``i``)."""
+        waiting at target ``i``), where on it the path's next steps want the push
+        (:func:`~robosuite_push.control.faces.recontact_offset`)."""
         _, old_normal, _ = face_frame(box_pose, self.push_axis, self._box_size)
         self._env.set_target(self.target_poses[i])
-        path = ApproachPath.to_face(self._eef(), box_pose, face, self._geometry, CONTROL_FREQ, leave_normal=old_normal)
+        rule, targets = self.config.face_switching, self.target_poses
+        ahead = min(i + rule.place_ahead, self.steps)
+        offset = recontact_offset(box_pose, targets[i], targets[ahead], (ahead - i) / CONTROL_FREQ, face,
+                                  self._box_size, rule.place_gain)
+        path = ApproachPath.to_face(self._eef(), box_pose, face, self._geometry, CONTROL_FREQ, leave_normal=old_normal,
+                                    offset=offset)
         while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("recontact", i, face)
             yield hold_action(goal)

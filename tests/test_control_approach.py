@@ -13,11 +13,11 @@ from robosuite_push.env.pusher import ROD_RADIUS
 from tests.conftest import approach, box_at, rod_box_force
 
 
-@pytest.mark.parametrize("new_axis", [-2, 1, -1])
-def test_recontact_goes_around_without_touching_the_box(scene, new_axis):
+@pytest.mark.parametrize("new_axis, offset", [(-2, 0.0), (1, 0.0), (-1, 0.0), (1, -0.04), (-1, 0.04)])
+def test_recontact_goes_around_without_touching_the_box(scene, new_axis, offset):
     """Pressed on the -y face (push +2), the rod backs off, goes round and ends behind the
-    opposite or a side face, as the policy's re-contact does; the box does not move and the rod
-    never touches it."""
+    opposite or a side face, at its centre or 4 cm off it, as the policy's re-contact does; the
+    box does not move and the rod never touches it."""
     start = box_at(scene, y=-0.1, yaw=0.3)
     env = make_env(env_info(scene, start))
     geometry, centre, normal = approach(env, scene, push_axis=2)
@@ -30,8 +30,10 @@ def test_recontact_goes_around_without_touching_the_box(scene, new_axis):
     def eef():
         return np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
 
-    path = ApproachPath.to_face(eef(), before, new_axis, geometry, CONTROL_FREQ, leave_normal=normal)
-    np.testing.assert_allclose(path.end, pre_contact(before, new_axis, geometry))
+    path = ApproachPath.to_face(eef(), before, new_axis, geometry, CONTROL_FREQ, leave_normal=normal, offset=offset)
+    np.testing.assert_allclose(path.end, pre_contact(before, new_axis, geometry, offset))
+    np.testing.assert_allclose(path.end - pre_contact(before, new_axis, geometry),
+                               offset * face_frame(before, new_axis, scene.box_size)[2], atol=1e-12)
     goal = path.next_goal(eef())
     assert (goal - eef()) @ normal < 0.0  # the first move is straight back from the face
     touched, k = [], 0

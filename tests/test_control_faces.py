@@ -1,12 +1,15 @@
-"""Face choice: keep the pushed face while the path stays in its cone, else the closest face."""
+"""Face choice: keep the pushed face while the path stays in its cone, else the closest face;
+and where on the new face the rod lands."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from robosuite_push.control.faces import PUSH_AXES, FaceSwitching, choose_face, push_axis_directions
+from robosuite_push.control.faces import (EDGE_MARGIN, PUSH_AXES, FaceSwitching, choose_face, push_axis_directions,
+                                         recontact_offset)
 from robosuite_push.control.ik import face_frame
+from robosuite_push.control.ride import FACE_ANGLE
 from tests.conftest import box_at
 
 RULE = FaceSwitching()
@@ -50,7 +53,8 @@ def test_a_box_on_its_target_keeps_its_face(scene):
 
 
 @pytest.mark.parametrize("kwargs", [{"lookahead": 0}, {"min_distance": -0.01}, {"keep_angle": np.deg2rad(40)},
-                                    {"min_distance": float("nan")}])
+                                    {"min_distance": float("nan")}, {"place_ahead": 0}, {"place_gain": -0.1},
+                                    {"place_gain": 1.5}, {"place_gain": float("nan")}])
 def test_rule_refuses_values_that_would_chatter_or_mean_nothing(kwargs):
     with pytest.raises(ValueError):
         FaceSwitching(**kwargs)
@@ -86,3 +90,61 @@ def test_looking_keeps_the_gate_at_4_cm_per_s():
     assert FaceSwitching.looking(1) == RULE == FaceSwitching(lookahead=1, min_distance=0.002)
     assert FaceSwitching.looking(3) == FaceSwitching(lookahead=3, min_distance=0.006)
     assert FaceSwitching.looking(5).min_distance / 5 * 20 == pytest.approx(0.04)  # m/s at 20 Hz
+
+
+def sliding(pose: np.ndarray, deg: float, turn: float = 0.0, distance: float = 0.0125) -> np.ndarray:
+    """The pose ``distance`` metres on from ``pose`` at ``deg`` degrees from the box's +x, turned
+    by ``turn`` radians."""
+    yaw = 2 * np.arctan2(pose[6], pose[3])
+    moved = pose.copy()
+    moved[:2] += distance * heading(np.rad2deg(yaw) + deg)
+    moved[3], moved[6] = np.cos((yaw + turn) / 2), np.sin((yaw + turn) / 2)
+    return moved
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6, -2.0])
+def test_a_slide_at_an_angle_lands_the_rod_where_the_push_passes_through_the_centre(scene, yaw):
+    """A box to slide at 30° to face +1's normal, without turning: the push's line goes through
+    the centre, so it crosses the face ``half-depth · tan 30°`` to the side the box leaves; the
+    rod lands at ``place_gain`` of that. Along the normal it lands at the centre. In the box's
+    frame, whatever its yaw."""
+    pose = box_at(scene, x=0.0, y=0.0, yaw=yaw)
+    depth = 0.5 * scene.box_size[0]
+    for deg in (30.0, -30.0):
+        offset = recontact_offset(pose, pose, sliding(pose, deg), 0.25, 1, scene.box_size, RULE.place_gain)
+        assert offset == pytest.approx(-np.sign(deg) * RULE.place_gain * depth * np.tan(np.deg2rad(30.0)), abs=1e-9)
+        assert recontact_offset(pose, pose, sliding(pose, deg), 0.25, 1, scene.box_size, 1.0) == \
+            pytest.approx(offset / RULE.place_gain, abs=1e-9)
+    assert recontact_offset(pose, pose, sliding(pose, 0.0), 0.25, 1, scene.box_size, 1.0) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_place_stays_on_the_face_and_off_a_side_face(scene):
+    """At 44° the line through the centre crosses the face past its edge: the rod lands
+    EDGE_MARGIN inside it. Past 45° the face is a side correction's, and it lands at the centre;
+    so it does with gain 0 and on a path at rest."""
+    pose = box_at(scene, x=0.0, y=0.0)
+    half_width = 0.5 * scene.box_size[1]
+    assert recontact_offset(pose, pose, sliding(pose, 44.0), 0.25, 1, scene.box_size, 1.0) == \
+        pytest.approx(-(half_width - EDGE_MARGIN))
+    assert recontact_offset(pose, pose, sliding(pose, 46.0), 0.25, 1, scene.box_size, 1.0) == 0.0
+    assert recontact_offset(pose, pose, sliding(pose, 180.0), 0.25, 1, scene.box_size, 1.0) == 0.0
+    assert recontact_offset(pose, pose, sliding(pose, 30.0), 0.25, 1, scene.box_size, 0.0) == 0.0
+    assert recontact_offset(pose, pose, pose, 0.25, 1, scene.box_size, 1.0) == 0.0
+
+
+@pytest.mark.parametrize("axis", PUSH_AXES)
+def test_a_turning_path_lands_the_rod_to_the_side_that_turns_the_box(scene, axis):
+    """Straight along a face's normal but turning counter-clockwise: the push must pass to the
+    right of the centre (its moment about z positive), on the face's −tangent side."""
+    pose = box_at(scene, x=0.0, y=0.0, yaw=0.3)
+    deg = np.rad2deg(FACE_ANGLE[axis])  # the face's normal from the box's +x
+    offset = recontact_offset(pose, pose, sliding(pose, deg, turn=0.05), 0.25, axis, scene.box_size, 1.0)
+    assert offset < -0.002
+    assert recontact_offset(pose, pose, sliding(pose, deg, turn=-0.05), 0.25, axis, scene.box_size, 1.0) == \
+        pytest.approx(-offset)
+
+
+def test_the_scripts_help_gives_the_default_place_gain():
+    from robosuite_push.cli import PLACE_GAIN_HELP
+
+    assert f"({RULE.place_gain:g};" in PLACE_GAIN_HELP

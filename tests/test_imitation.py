@@ -7,7 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from robosuite_push.demo.io import read_demo
+from robosuite_push.config import SceneConfig
+from robosuite_push.control.faces import FaceSwitching, recontact_offset
+from robosuite_push.control.ik import face_frame
+from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.demo.playback import replay_actions, target_at_action
 from robosuite_push.env.factory import make_env
 from robosuite_push.imitation import ImitationConfig, imitate
@@ -200,3 +203,42 @@ def test_a_bad_checkpoint_interval_is_refused_before_anything_is_built(every):
     demo = read_demo(DEFAULT_DEMO)
     with pytest.raises(ValueError, match="checkpoint_every_s"):
         imitate(demo.env_info, demo.target_poses, PaperSearch(samples=2), checkpoint_every_s=every)
+
+
+@pytest.fixture(scope="module")
+def slanted_run(tmp_path_factory):
+    """The first 0.7 s of the pushes of ``face30_fast_arc30_r06`` (the box slides at 30° to the
+    face behind it, faster than the rod can drag it) as run_job runs it: mpc, seed 0."""
+    demo = read_demo(ROOT / "demos" / "human" / "face30_fast_arc30_r06.hdf5")
+    short = dataclasses.replace(demo, target_times=demo.target_times[:15], target_poses=demo.target_poses[:15])
+    root = tmp_path_factory.mktemp("slanted")
+    path = write_demo(root / "slanted.hdf5", short)
+    metrics, _ = run_job(path, JobSettings(workers=2), root / "run")
+    return metrics, read_demo(root / "run" / "result.hdf5")
+
+
+def test_a_recontact_lands_where_the_path_wants_the_push(slanted_run):
+    """Back on the path's face after a side correction, the rod is where
+    :func:`~robosuite_push.control.faces.recontact_offset` puts it, centimetres off the face's
+    centre; the box does not move while it goes there."""
+    metrics, result = slanted_run
+    index, axes = result.datasets["push/action_index"], result.datasets["push/face_axis"]
+    back = [i for i in np.nonzero(np.diff(axes))[0] + 1 if axes[i] == axes[0]]
+    assert metrics["face_switches"] >= 2 and back  # there is a return to the path's face to look at
+    env = make_env(result.env_info)
+    model, data = env.sim.model, env.sim.data
+    box_q = model.jnt_qposadr[model.joint_name2id(env.box.joints[0])]
+    box_size, rule = SceneConfig.from_dict(result.env_info["scene"]).box_size, FaceSwitching()
+    for i in back:
+        decided = result.states[index[i - 1] + 1, 1 + box_q:1 + box_q + 7]  # the box the policy chose the place for
+        env.sim.set_state_from_flattened(result.states[index[i]])
+        env.sim.forward()
+        rod = np.array(data.site_xpos[env.robots[0].eef_site_id["right"]])
+        _, _, tangent = face_frame(decided, int(axes[i]), box_size)
+        ahead = min(i + rule.place_ahead, len(result.target_poses) - 1)
+        wanted = recontact_offset(decided, result.target_poses[i], result.target_poses[ahead], (ahead - i) / 20,
+                                  int(axes[i]), box_size, rule.place_gain)
+        assert abs(wanted) > 0.015
+        assert (rod - decided[:3]) @ tangent == pytest.approx(wanted, abs=0.002)
+        box_xyz = result.states[index[i - 1] + 2:index[i] + 1, 1 + box_q:1 + box_q + 3]
+        assert np.abs(box_xyz - box_xyz[0]).max() < 5e-4

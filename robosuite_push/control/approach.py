@@ -105,12 +105,13 @@ class ApproachPath:
     @classmethod
     def to_face(cls, eef_pos: np.ndarray, box_pose: np.ndarray, push_axis: int, geometry: PushGeometry,
                 control_freq: float, settings: ApproachSettings = ApproachSettings(),
-                leave_normal: np.ndarray | None = None) -> "ApproachPath":
+                leave_normal: np.ndarray | None = None, offset: float = 0.0) -> "ApproachPath":
         """The way from ``eef_pos`` (3,) to behind face ``push_axis`` (see
-        :func:`~robosuite_push.control.ik.face_frame`) of the box at ``box_pose`` (7,): back off
-        the face being left (``leave_normal``, its inward normal (3,), if the rod is on one) by
-        ``geometry.backoff``, up to the safe height, across, down ``settings.gap`` behind the
-        place, in to :func:`~robosuite_push.control.ik.pre_contact`."""
+        :func:`~robosuite_push.control.ik.face_frame`) of the box at ``box_pose`` (7,), ``offset``
+        metres along the face from its centre: back off the face being left (``leave_normal``,
+        its inward normal (3,), if the rod is on one) by ``geometry.backoff``, up to the safe
+        height, across, down ``settings.gap`` behind the place, in to
+        :func:`~robosuite_push.control.ik.pre_contact`."""
         s, speed = settings, geometry.approach_speed
         eef = np.asarray(eef_pos, dtype=float)
         legs: list[tuple[np.ndarray, float]] = []
@@ -118,7 +119,7 @@ class ApproachPath:
             away = eef - geometry.backoff * np.asarray(leave_normal, dtype=float)
             legs.append((_segment(eef, away, speed, control_freq), s.travel_tolerance))
             eef = away
-        place = pre_contact(box_pose, push_axis, geometry)
+        place = pre_contact(box_pose, push_axis, geometry, offset)
         staging = place - s.gap * face_frame(box_pose, push_axis, geometry.box_size)[1]
         up = np.array([eef[0], eef[1], _safe_z(eef, geometry)])
         above = np.array([staging[0], staging[1], up[2]])

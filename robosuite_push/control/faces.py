@@ -4,7 +4,10 @@ A rod on one face can move the box only within a cone about that face's inward n
 push direction's ±``max_angle`` and an off-centre contact that turns the box). When the path
 asks for a motion outside it — the box to go sideways, or back after an overshoot — the pusher
 has to back off, move around the box without touching it and re-contact another face
-(:class:`robosuite_push.control.approach.ApproachPath` gives the motion).
+(:class:`robosuite_push.control.approach.ApproachPath` gives the motion). Where on that face it
+lands is :func:`recontact_offset`'s: where the quasi-static model's push for the path's motion
+touches it, so that a path that slides the box at an angle to its faces (more than the rod can
+drag it) is pushed from off-centre rather than turned by a push at the centre.
 
 Faces are named by the signed box axis a push on them drives the box along, as in
 :func:`robosuite_push.control.ik.face_frame`: ``+1`` = +x … ``-2`` = −y.
@@ -16,13 +19,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robosuite_push.control.ik import push_direction
+from robosuite_push.control.ik import face_frame, push_direction
+from robosuite_push.control.mechanics import friction_wrench, pushes_for_wrench, support_points, twist_of
 
 #: The four pushable faces of a box standing on the table.
 PUSH_AXES = (1, -1, 2, -2)
 
 #: The distance gate of :class:`FaceSwitching` per step looked ahead, metres: 4 cm/s at 20 Hz.
 MIN_STEP = 0.002
+
+#: Distance a re-contact's place keeps from the face's edges, metres (the ride planners' margin).
+EDGE_MARGIN = 0.008
 
 
 @dataclass(frozen=True)
@@ -47,11 +54,17 @@ class FaceSwitching:
             switch never leads straight back: the hysteresis is ``keep_angle − 45°``. 47° by
             default (55° until stop 32: a switch that comes sooner leaves the box nearer its
             path; README, "The face switch comes sooner").
+        place_ahead: control steps of the path whose motion sets where on the new face the rod
+            lands (:func:`recontact_offset`): 5, a quarter of a second.
+        place_gain: the fraction of the quasi-static model's contact offset the rod lands at
+            (0: the face's centre, as until stop 37; README, "Where the rod re-contacts").
     """
 
     lookahead: int = 1
     min_distance: float = MIN_STEP
     keep_angle: float = np.deg2rad(47.0)
+    place_ahead: int = 5
+    place_gain: float = 0.7
 
     @classmethod
     def looking(cls, steps: int) -> FaceSwitching:
@@ -63,6 +76,9 @@ class FaceSwitching:
         if self.lookahead < 1 or not self.min_distance >= 0.0 or not np.pi / 4 < self.keep_angle < np.pi:
             raise ValueError(f"FaceSwitching: lookahead ≥ 1, min_distance ≥ 0 and 45° < keep_angle < 180°, "
                              f"got {self.lookahead}, {self.min_distance}, {np.rad2deg(self.keep_angle):.1f}°")
+        if self.place_ahead < 1 or not 0.0 <= self.place_gain <= 1.0:
+            raise ValueError(f"FaceSwitching: place_ahead ≥ 1 and 0 ≤ place_gain ≤ 1, got {self.place_ahead}, "
+                             f"{self.place_gain}")
 
 
 def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:
@@ -93,6 +109,39 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
     if cosines[PUSH_AXES.index(current)] >= np.cos(config.keep_angle):
         return current
     return PUSH_AXES[int(np.argmax(cosines))]
+
+
+def recontact_offset(box_pose: np.ndarray, path_from: np.ndarray, path_to: np.ndarray, dt: float, push_axis: int,
+                     box_size, gain: float, margin: float = EDGE_MARGIN) -> float:
+    """Where along face ``push_axis`` the rod re-contacts the box, metres from the face's centre
+    along its tangent (:func:`~robosuite_push.control.ik.face_frame`).
+
+    The path's motion from ``path_from`` to ``path_to`` (7,) in ``dt`` seconds is a twist; by the
+    quasi-static model (:mod:`~robosuite_push.control.mechanics`) the push that makes it acts on
+    a line, and the line crosses the face at one offset — whether or not the push lies inside the
+    friction cone, which the offset does not depend on. A path that slides the box at 30° to the
+    face's normal wants the push's line through the centre, 0.58 half-depths off it. The rod
+    lands at ``gain`` times that offset, kept ``margin`` inside the face's edges. It lands at the
+    centre (0) when the path's motion is more than 45° off the face's normal (the face is a side
+    correction's, not the path's) or nil.
+
+    Args:
+        box_pose: (7,) the box now, world frame.
+        path_from, path_to: (7,) the target poses now and ``dt`` seconds on, world frame.
+        dt: seconds.
+        push_axis: the face (a value of :data:`PUSH_AXES`).
+        box_size: (3,) box extents, metres.
+        gain: in [0, 1]; 0 gives the centre.
+        margin: metres kept from the face's edges.
+    """
+    _, normal, tangent = face_frame(box_pose, push_axis, box_size)
+    motion = np.asarray(path_to[:2], dtype=float) - np.asarray(path_from[:2], dtype=float)
+    if not gain or motion @ normal[:2] < abs(motion @ tangent[:2]):
+        return 0.0
+    wrench = friction_wrench(twist_of(path_from, path_to, dt), support_points(box_size))
+    push = pushes_for_wrench(wrench, box_size, mu=1.0)[PUSH_AXES.index(push_axis)]  # μ: the cone, not the line
+    half_width = max(0.5 * float(box_size[2 - abs(push_axis)]) - margin, 0.0)
+    return float(np.clip(gain * push.offset, -half_width, half_width)) if push.push_side else 0.0
 
 
 def dominant_push_axis(target_poses: np.ndarray) -> int:

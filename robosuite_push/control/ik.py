@@ -121,12 +121,13 @@ def face_frame(box_pose: np.ndarray, push_axis: int, box_size) -> tuple[np.ndarr
     return centre, normal, tangent
 
 
-def pre_contact(box_pose: np.ndarray, push_axis: int, geometry: PushGeometry) -> np.ndarray:
+def pre_contact(box_pose: np.ndarray, push_axis: int, geometry: PushGeometry, offset: float = 0.0) -> np.ndarray:
     """(3,) end-effector position, metres, world frame, from which the rod pushes face
-    ``push_axis`` (see :func:`face_frame`) of a box at ``box_pose`` (7,): behind the face centre
-    by ``geometry.standoff``, at the pushing height."""
-    centre, normal, _ = face_frame(box_pose, push_axis, geometry.box_size)
-    position = centre - normal * (ROD_RADIUS + geometry.standoff)
+    ``push_axis`` (see :func:`face_frame`) of a box at ``box_pose`` (7,): behind the face by
+    ``geometry.standoff``, ``offset`` metres along its tangent from its centre, at the pushing
+    height."""
+    centre, normal, tangent = face_frame(box_pose, push_axis, geometry.box_size)
+    position = centre - normal * (ROD_RADIUS + geometry.standoff) + tangent * offset
     position[2] = geometry.site_z
     return position
 
