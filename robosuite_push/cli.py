@@ -22,6 +22,10 @@ SAMPLES_HELP = "the method's own: mpc 32 sequences, plan 22, paper 32, cem/cma 1
 #: ``--switch-keep-angle``'s help, its default in degrees (kept here for the same reason; a test
 #: holds it to :attr:`robosuite_push.control.faces.FaceSwitching.keep_angle`).
 KEEP_ANGLE_HELP = "the pushed face is kept while the wanted motion is within this angle of it (47)"
+#: ``--switch-place-gain``'s help (a test holds it to
+#: :attr:`robosuite_push.control.faces.FaceSwitching.place_gain`).
+PLACE_GAIN_HELP = ("where on a new face the rod lands, as a fraction of the offset the path's motion wants of the "
+                   "quasi-static model, in [0, 1] (0.7; 0: the face's centre)")
 #: ``--switch-lookahead``'s help (a test holds it to :data:`robosuite_push.run.SWITCH_LOOKAHEAD`).
 LOOKAHEAD_HELP = "control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)"
 #: ``--mpc-horizon``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.horizon`).

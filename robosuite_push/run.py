@@ -81,6 +81,10 @@ class JobSettings:
         switch_keep_angle: degrees; the pushed face is kept while the wanted motion is within this
             angle of its push axis (above 45 and below 180; ``None``: 47,
             :attr:`~robosuite_push.control.faces.FaceSwitching.keep_angle`).
+        switch_place_gain: where on a new face the rod lands, as a fraction of the offset the
+            path's motion wants (in [0, 1]; ``None``: 0.7,
+            :attr:`~robosuite_push.control.faces.FaceSwitching.place_gain`; 0, the face's centre,
+            until stop 37).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -102,6 +106,7 @@ class JobSettings:
     switch_faces: bool = True
     switch_lookahead: int | None = None
     switch_keep_angle: float | None = None
+    switch_place_gain: float | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -120,6 +125,8 @@ class JobSettings:
                 raise InputError(f"{option}: must be a number ≥ 0, got {value}")
         if self.switch_keep_angle is not None and not 45.0 < self.switch_keep_angle < 180.0:
             raise InputError(f"--switch-keep-angle: must be above 45 and below 180 degrees, got {self.switch_keep_angle}")
+        if self.switch_place_gain is not None and not 0.0 <= self.switch_place_gain <= 1.0:
+            raise InputError(f"--switch-place-gain: must be in [0, 1], got {self.switch_place_gain}")
         if self.mpc_decay is not None and not 0.0 <= self.mpc_decay < 1.0:
             raise InputError(f"--mpc-decay: must be in [0, 1), got {self.mpc_decay}")
         if self.pusher_friction is not None and not 0.0 <= self.pusher_friction < float("inf"):
@@ -140,6 +147,8 @@ class JobSettings:
         switching = FaceSwitching.looking(lookahead)
         if self.switch_keep_angle is not None:
             switching = dataclasses.replace(switching, keep_angle=math.radians(self.switch_keep_angle))
+        if self.switch_place_gain is not None:
+            switching = dataclasses.replace(switching, place_gain=self.switch_place_gain)
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
@@ -155,6 +164,11 @@ def search_config(method: Method, config: ImitationConfig, settings: JobSettings
 #: Fields of the search configuration a result does not depend on (parallel search envs give
 #: the same results as one).
 RESULT_INDEPENDENT = frozenset({"workers"})
+
+
+#: Fields of the search configuration added after results were first written, each with the
+#: value the code had before it: a stored configuration without the field was made with that.
+ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0}
 
 
 def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
@@ -190,6 +204,12 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)
     there = {"method": {k: v for k, v in stored["method"].items() if k not in run_state},
              "imitation": stored.get("imitation")}
+    for *parents, name in ADDED_FIELDS:  # a result from before a field was added had its old value
+        node = there
+        for key in parents:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.setdefault(name, ADDED_FIELDS[(*parents, name)])
     return first_difference(there, {"method": now["method"], "imitation": now["imitation"]}, "")
 
 

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, PLACE_GAIN_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
 )
@@ -54,6 +54,8 @@ def main() -> int:
                           help=LOOKAHEAD_HELP)
     settings.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
                           help=KEEP_ANGLE_HELP)
+    settings.add_argument("--switch-place-gain", type=float, default=None, metavar="FRACTION",
+                          help=PLACE_GAIN_HELP)
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                           help=MPC_HORIZON_HELP)
     settings.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -80,7 +82,7 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "switch_lookahead", "switch_keep_angle", "mpc_horizon", "mpc_decay", "pusher_friction", "workers", "gap",
+              "switch_lookahead", "switch_keep_angle", "switch_place_gain", "mpc_horizon", "mpc_decay", "pusher_friction", "workers", "gap",
               "baseline")
              if getattr(args, name) is not None}
     if args.jobs:

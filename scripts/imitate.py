@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, PLACE_GAIN_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     default_workers, non_negative_float, positive_int, run, was_interrupted,
 )
@@ -84,6 +84,8 @@ def main() -> int:
                         help=LOOKAHEAD_HELP)
     parser.add_argument("--switch-keep-angle", type=float, default=None, metavar="DEG",
                         help=KEEP_ANGLE_HELP)
+    parser.add_argument("--switch-place-gain", type=float, default=None, metavar="FRACTION",
+                        help=PLACE_GAIN_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
     parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -125,6 +127,7 @@ def main() -> int:
                            horizon=args.horizon, steer_gain=args.steer_gain, w_l=args.w_l, w_v=args.w_v,
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
                            switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
+                           switch_place_gain=args.switch_place_gain,
                            mpc_horizon=args.mpc_horizon, mpc_decay=args.mpc_decay,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     source = Path(args.from_video or args.demo or DEFAULT_DEMO)

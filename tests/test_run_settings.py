@@ -34,6 +34,21 @@ def test_the_keep_angle_reaches_the_face_switch():
     assert JobSettings(switch_keep_angle=55, switch_faces=False).imitation_config("mpc").face_switching is None
 
 
+def test_the_place_gain_reaches_the_face_switch():
+    """``--switch-place-gain G`` sets where a re-contact lands for every method; 0 is the centre."""
+    assert FaceSwitching().place_gain != 0.0
+    for method, steps in (("mpc", 1), ("paper", 3)):
+        switching = JobSettings(switch_place_gain=0.0).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), place_gain=0.0)
+    assert JobSettings().imitation_config("mpc").face_switching.place_gain == FaceSwitching().place_gain
+
+
+@pytest.mark.parametrize("gain", [-0.1, 1.01, float("nan")])
+def test_a_place_gain_outside_0_1_is_refused(gain):
+    with pytest.raises(InputError, match=r"--switch-place-gain: must be in \[0, 1\]"):
+        JobSettings(switch_place_gain=gain)
+
+
 @pytest.mark.parametrize("degrees", [45, 30, 180, float("nan")])
 def test_a_keep_angle_that_could_switch_straight_back_is_refused(degrees):
     """At or below 45° the best face of a box can be outside it: a switch could lead straight back."""

@@ -72,6 +72,14 @@ def test_a_default_that_changed_is_caught(finished, tmp_path):
     assert stale_result(old, dataclasses.replace(SETTINGS, mpc_horizon=10)) is None
 
 
+def test_a_result_from_before_the_re_contact_place_is_caught(finished, tmp_path):
+    """Before stop 37 a re-contact landed at the face's centre and the record had no place_gain:
+    such a result is gain 0's, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("place_gain"))
+    assert stale_result(old, SETTINGS) == "imitation.face_switching.place_gain 0.0 there, 0.7 now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, switch_place_gain=0.0)) is None
+
+
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
     """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
     path, _ = finished
