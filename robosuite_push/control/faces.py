@@ -57,7 +57,8 @@ class FaceSwitching:
         place_ahead: control steps of the path whose motion sets where on the new face the rod
             lands (:func:`recontact_offset`): 5, a quarter of a second.
         place_gain: the fraction of the quasi-static model's contact offset the rod lands at
-            (0: the face's centre, as until stop 37; README, "Where the rod re-contacts").
+            (0: the face's centre, as until stop 37; README, "the rod re-contacts where the path
+            wants the push").
     """
 
     lookahead: int = 1

@@ -71,7 +71,7 @@ class RideMPC:
     sigma: tuple[float, float, float] = (0.004, 0.003, 0.003)
     depth_max: float = 0.012
     lateral_max: float = 0.012
-    decay: float = 0.5  # 0.7 until stop 35 (README, "Today's default")
+    decay: float = 0.5  # 0.7 until stop 35 (README, "Aims that close half the error")
     w_yaw: float = 0.25
     w_v: float = 0.0
     margin: float = 0.008
