@@ -204,12 +204,12 @@ def stale_result(folder: str | Path, settings: JobSettings) -> str | None:
     run_state = set(method.carried)  # filled in by the run (a calibrated force, a warm start)
     there = {"method": {k: v for k, v in stored["method"].items() if k not in run_state},
              "imitation": stored.get("imitation")}
-    for *parents, name in ADDED_FIELDS:  # a result from before a field was added had its old value
+    for path, old in ADDED_FIELDS.items():  # a result from before a field was added had its old value
         node = there
-        for key in parents:
+        for key in path[:-1]:
             node = node.get(key) if isinstance(node, dict) else None
         if isinstance(node, dict):
-            node.setdefault(name, ADDED_FIELDS[(*parents, name)])
+            node.setdefault(path[-1], old)
     return first_difference(there, {"method": now["method"], "imitation": now["imitation"]}, "")
 
 

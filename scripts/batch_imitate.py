@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, PLACE_GAIN_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
 )
@@ -82,7 +83,8 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "switch_lookahead", "switch_keep_angle", "switch_place_gain", "mpc_horizon", "mpc_decay", "pusher_friction", "workers", "gap",
+              "switch_lookahead", "switch_keep_angle", "switch_place_gain", "mpc_horizon", "mpc_decay",
+              "pusher_friction", "workers", "gap",
               "baseline")
              if getattr(args, name) is not None}
     if args.jobs:

@@ -29,7 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, PLACE_GAIN_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PUSHER_FRICTION_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
 )

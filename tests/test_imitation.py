@@ -12,7 +12,7 @@ from robosuite_push.control.faces import FaceSwitching, recontact_offset
 from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.demo.playback import replay_actions, target_at_action
-from robosuite_push.env.factory import make_env
+from robosuite_push.env.factory import CONTROL_FREQ, make_env
 from robosuite_push.imitation import ImitationConfig, imitate
 from robosuite_push.run import JobSettings, run_job
 from robosuite_push.search.identification import IdentificationConfig
@@ -236,7 +236,7 @@ def test_a_recontact_lands_where_the_path_wants_the_push(slanted_run):
         rod = np.array(data.site_xpos[env.robots[0].eef_site_id["right"]])
         _, _, tangent = face_frame(decided, int(axes[i]), box_size)
         ahead = min(i + rule.place_ahead, len(result.target_poses) - 1)
-        wanted = recontact_offset(decided, result.target_poses[i], result.target_poses[ahead], (ahead - i) / 20,
+        wanted = recontact_offset(decided, result.target_poses[i], result.target_poses[ahead], (ahead - i) / CONTROL_FREQ,
                                   int(axes[i]), box_size, rule.place_gain)
         assert abs(wanted) > 0.015
         assert (rod - decided[:3]) @ tangent == pytest.approx(wanted, abs=0.002)
