@@ -32,6 +32,9 @@ LOOKAHEAD_HELP = "control steps ahead the face switch looks at the path (1 with 
 MPC_HORIZON_HELP = "control steps each of mpc's ride sequences spans (3)"
 #: ``--mpc-decay``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.decay`).
 MPC_DECAY_HELP = "fraction of the box's error to the path that mpc's aims leave a control step on, in [0, 1) (0.5)"
+#: ``--mpc-backoff``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.plan_backoff`).
+MPC_BACKOFF_HELP = ("mpc plans a push the rod leaves the face after with the back-off that follows, scored where the "
+                    "target waits (on)")
 #: ``--pusher-friction``'s help.
 PUSHER_FRICTION_HELP = ("the rod tip's sliding friction against the box, e.g. 0.1 for PTFE, drawn by the gap as the "
                         "box's is (default: no tip, the box's own, 0.5 nominal)")

@@ -230,7 +230,7 @@ class VideoImitationPolicy:
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
         method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
-                             settings.mpc_horizon, settings.mpc_decay)
+                             settings.mpc_horizon, settings.mpc_decay, settings.mpc_backoff)
         return cls(demo, method, settings.imitation_config(method.name))
 
     @property
@@ -387,7 +387,7 @@ class VideoImitationPolicy:
                           face_half_width=0.5 * float(self._box_size[2 - abs(self.push_axis)]),
                           push_axis=self.push_axis, box_size=tuple(self._box_size), targets=targets[i:],
                           velocities=self._target_vel[i:], rod=self._eef(), lag=self._lag, site_z=self._geometry.site_z,
-                          control_freq=CONTROL_FREQ)
+                          control_freq=CONTROL_FREQ, leave_step=self._leave_step(i))
         if hasattr(method, "plan"):  # a planner simulates its own candidates
             choice = method.plan(ctx, self._rng, lambda pushes, paths, horizon: self.evaluator.simulate(
                 snapshot, pushes, paths, horizon))
@@ -395,6 +395,19 @@ class VideoImitationPolicy:
         else:
             push, action, cost, predicted = self._ask_tell(ctx, snapshot)
         return self._record(i, snapshot, action, push, simulated=method.searches, cost=cost, predicted=predicted)
+
+    def _leave_step(self, i: int) -> float | None:
+        """How far a control step the rod is expected to back off the pushed face after push
+        ``i`` (metres), or ``None`` if it is expected to stay: it leaves when the face-switching
+        rule, deciding push ``i + 1`` with the box on target ``i + 1``, changes face — the path
+        turns away from the face (a corner), or runs along it (a side correction's face)."""
+        rule, targets = self.config.face_switching, self.target_poses
+        if rule is None:
+            return None
+        after, ahead = targets[min(i + 1, self.steps)], targets[min(i + 1 + rule.lookahead, self.steps), :2]
+        if choose_face(after, ahead, self.push_axis, rule) == self.push_axis:
+            return None
+        return self._geometry.approach_speed / CONTROL_FREQ
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

@@ -68,6 +68,9 @@ class JobSettings:
             :class:`~robosuite_push.search.mpc.RideMPC`; 10 was the default until d96dc1a).
         mpc_decay: fraction of the box's error to the path ``mpc``'s aims leave a control step on,
             in [0, 1) (``None``: its own, 0.5, :attr:`~robosuite_push.search.mpc.RideMPC.decay`; 0.7 until stop 35).
+        mpc_backoff: whether ``mpc`` plans a push the rod leaves the face after with the back-off
+            that follows (``None``: its own, on,
+            :attr:`~robosuite_push.search.mpc.RideMPC.plan_backoff`; off until stop 38).
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
@@ -98,6 +101,7 @@ class JobSettings:
     horizon: int = 1
     mpc_horizon: int | None = None
     mpc_decay: float | None = None
+    mpc_backoff: bool | None = None
     steer_gain: float = 0.0
     w_l: float = 100.0
     w_v: float = 0.05
@@ -136,7 +140,7 @@ class JobSettings:
     def search(self) -> tuple[Method, ImitationConfig]:
         """The run's search method (``auto`` resolved) and its configuration."""
         method = make_method(self.method, self.samples, self.force_cost, self.pusher_friction, self.mpc_horizon,
-                             self.mpc_decay)
+                             self.mpc_decay, self.mpc_backoff)
         return method, self.imitation_config(method.name)
 
     def imitation_config(self, method: str) -> ImitationConfig:
@@ -168,7 +172,8 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 
 #: Fields of the search configuration added after results were first written, each with the
 #: value the code had before it: a stored configuration without the field was made with that.
-ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0}
+ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
+                                            ("method", "plan_backoff"): False}
 
 
 def stale_result(folder: str | Path, settings: JobSettings) -> str | None:

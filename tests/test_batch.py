@@ -28,6 +28,7 @@ from robosuite_push.batch import (  # noqa: E402
 from robosuite_push.demo.io import read_demo, write_demo  # noqa: E402
 from robosuite_push.errors import InputError  # noqa: E402
 from robosuite_push.run import JobSettings, run_job  # noqa: E402
+from robosuite_push.search.mpc import RideMPC  # noqa: E402
 from tests.conftest import DEFAULT_DEMO, ROOT  # noqa: E402
 
 STEPS = 15
@@ -101,6 +102,14 @@ def test_read_jobs_json(tiny_demo, tmp_path):
     assert last.demo == tiny_demo.resolve()  # relative to the job file's folder
 
 
+def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
+    path = tmp_path / "jobs.json"
+    path.write_text(json.dumps([{"demo": str(tiny_demo), "mpc_backoff": False, "mpc_decay": 0.7}]))
+    settings = read_jobs(path)[0].settings
+    assert settings.mpc_backoff is False and settings.mpc_decay == 0.7
+    assert settings.search()[0] == RideMPC(decay=0.7, plan_backoff=False)
+
+
 def test_read_jobs_yaml(tiny_demo, tmp_path):
     pytest.importorskip("yaml")
     path = tmp_path / "jobs.yaml"
@@ -119,6 +128,7 @@ def test_read_jobs_yaml(tiny_demo, tmp_path):
     ('[{"demo": "DEMO", "samples": "4"}]', "job 1: samples must be int"),
     ('[{"demo": "DEMO", "identify": 1}]', "job 1: identify must be bool"),
     ('[{"demo": "DEMO", "pusher_friction": "low"}]', "job 1: pusher_friction must be float"),
+    ('[{"demo": "DEMO", "mpc_backoff": "no"}]', "job 1: mpc_backoff must be bool"),
     ('[{"demo": "DEMO", "method": "nope"}]', "job 1: --method: unknown method"),
     ('[{"demo": "DEMO", "seed": [0, 1], "out": "x"}]', "'out' must be one folder"),
     ('[{"demo": "DEMO", "out": "../x"}]', "must be a relative folder"),

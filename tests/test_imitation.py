@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from robosuite_push.config import SceneConfig
-from robosuite_push.control.faces import FaceSwitching, recontact_offset
+from robosuite_push.control.faces import FaceSwitching, choose_face, recontact_offset
 from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo, write_demo
 from robosuite_push.demo.playback import replay_actions, target_at_action
@@ -209,12 +209,15 @@ def test_a_bad_checkpoint_interval_is_refused_before_anything_is_built(every):
 def slanted_run(tmp_path_factory):
     """The first 0.7 s of the pushes of ``face30_fast_arc30_r06`` (the box slides at 30° to the
     face behind it, faster than the rod can drag it) as run_job runs it: mpc, seed 0."""
+    root = tmp_path_factory.mktemp("slanted")
+    metrics, _ = run_job(_slanted_demo(root), JobSettings(workers=2), root / "run")
+    return metrics, read_demo(root / "run" / "result.hdf5")
+
+
+def _slanted_demo(folder):
     demo = read_demo(ROOT / "demos" / "human" / "face30_fast_arc30_r06.hdf5")
     short = dataclasses.replace(demo, target_times=demo.target_times[:15], target_poses=demo.target_poses[:15])
-    root = tmp_path_factory.mktemp("slanted")
-    path = write_demo(root / "slanted.hdf5", short)
-    metrics, _ = run_job(path, JobSettings(workers=2), root / "run")
-    return metrics, read_demo(root / "run" / "result.hdf5")
+    return write_demo(folder / "slanted.hdf5", short)
 
 
 def test_a_recontact_lands_where_the_path_wants_the_push(slanted_run):
@@ -242,3 +245,35 @@ def test_a_recontact_lands_where_the_path_wants_the_push(slanted_run):
         assert (rod - decided[:3]) @ tangent == pytest.approx(wanted, abs=0.002)
         box_xyz = result.states[index[i - 1] + 2:index[i] + 1, 1 + box_q:1 + box_q + 3]
         assert np.abs(box_xyz - box_xyz[0]).max() < 5e-4
+
+
+def _box_after_leaving(result) -> tuple[np.ndarray, np.ndarray]:
+    """For each push after which the rod left a face it was expected to leave (a side
+    correction's, or the last before a corner: the policy's ``_leave_step``): the box's travel
+    (metres) from the state after the push to the state before the next, and its distance then
+    to the target it waited at."""
+    env = make_env(result.env_info)
+    box_q = env.sim.model.jnt_qposadr[env.sim.model.joint_name2id(env.box.joints[0])]
+    index, axes, targets = result.datasets["push/action_index"], result.datasets["push/face_axis"], result.target_poses
+    xy = result.states[:, 1 + box_q:1 + box_q + 2]
+    left = np.array([i for i in np.flatnonzero(np.diff(axes)) + 1  # push i - 1 is its face's last
+                     if choose_face(targets[i], targets[min(i + 1, len(targets) - 1), :2], int(axes[i - 1]),
+                                    FaceSwitching()) != axes[i - 1]], dtype=int)
+    travel = np.linalg.norm(xy[index[left]] - xy[index[left - 1] + 1], axis=1)
+    return travel, np.linalg.norm(xy[index[left]] - targets[left, :2], axis=1)
+
+
+def test_the_push_before_a_switch_plans_the_box_sliding_on(tmp_path):
+    """The rod's momentum carries the box on after the face's last push. Planned with the
+    back-off after it (``plan_backoff``, the default), it slides on less than planned as a ride
+    the switch cuts short: the first 1.5 s of face30_fast's pushes, whose side corrections
+    alternate with the path's face."""
+    demo = read_demo(ROOT / "demos" / "human" / "face30_fast_arc30_r06.hdf5")
+    path = write_demo(tmp_path / "slanted.hdf5", dataclasses.replace(demo, target_times=demo.target_times[:30],
+                                                                    target_poses=demo.target_poses[:30]))
+    travel = {}
+    for backoff in (True, False):
+        run_job(path, JobSettings(workers=2, mpc_backoff=backoff), tmp_path / str(backoff))
+        travel[backoff], _ = _box_after_leaving(read_demo(tmp_path / str(backoff) / "result.hdf5"))
+    assert len(travel[True]) >= 3 and len(travel[False]) >= 3
+    assert travel[True].mean() < 0.6 * travel[False].mean()

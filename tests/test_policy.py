@@ -4,6 +4,7 @@ driven by hand makes exactly imitate()'s run (one decision path), and it refuses
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import re
 
@@ -51,6 +52,27 @@ def test_from_settings_looks_ahead_by_the_method_auto_takes(demo, method, steps)
     try:
         assert policy.method.name == ("mpc" if method == "auto" else method)
         assert policy.config.face_switching.lookahead == steps
+    finally:
+        policy.close()
+
+
+def test_the_rod_is_expected_to_leave_the_face_where_the_path_turns_away_from_it():
+    """The L-turn goes up (world +y, face 1's push), rests, then sideways (+x, face −2's). On
+    face 1 the pushes the rod is expected to leave the face after — the switching rule, with the
+    box on its target, would change face for the next — are on the second leg; on face −2, on
+    the first. The rod then backs off at the approach's speed. With no face switching it never
+    leaves."""
+    policy = VideoImitationPolicy.from_settings(ROOT / "demos" / "l_turn.hdf5")
+    try:
+        xy = policy.target_poses[:, :2]
+        sideways = int(np.flatnonzero(np.abs(xy[:, 0] - xy[0, 0]) > 1e-3)[0])  # the second leg is under way
+        for face, leg in ((1, range(sideways - 2, policy.steps)), (-2, range(sideways))):
+            policy.push_axis = face
+            leaving = [i for i in range(policy.steps) if policy._leave_step(i) is not None]
+            assert leaving and set(leaving) <= set(leg), face
+            assert {policy._leave_step(i) for i in leaving} == {policy._geometry.approach_speed / 20.0}
+        policy.config = dataclasses.replace(policy.config, face_switching=None)
+        assert all(policy._leave_step(i) is None for i in range(policy.steps))
     finally:
         policy.close()
 

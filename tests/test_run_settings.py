@@ -84,6 +84,15 @@ def test_the_mpc_decay_reaches_the_planner_only():
     assert JobSettings(mpc_decay=0.5).search()[0].decay == 0.5
 
 
+def test_the_mpc_backoff_reaches_the_planner_only():
+    """``--no-mpc-backoff`` plans the push before a face switch as a ride the switch cuts short."""
+    assert RideMPC().plan_backoff
+    assert make_method("auto", mpc_backoff=False) == RideMPC(plan_backoff=False)
+    assert make_method("mpc", 16, mpc_backoff=True) == RideMPC(samples=16)
+    assert make_method("paper", mpc_backoff=False) == make_method("paper")
+    assert JobSettings(mpc_backoff=False).search()[0].plan_backoff is False
+
+
 @pytest.mark.parametrize("decay", [1.0, -0.1, float("nan")])
 def test_a_decay_outside_zero_to_one_is_refused(decay):
     """An aim that keeps all of the error (1) or more would never close on the path."""

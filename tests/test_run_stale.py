@@ -80,6 +80,14 @@ def test_a_result_from_before_the_re_contact_place_is_caught(finished, tmp_path)
     assert stale_result(old, dataclasses.replace(SETTINGS, switch_place_gain=0.0)) is None
 
 
+def test_a_result_from_before_the_planned_back_off_is_caught(finished, tmp_path):
+    """Before stop 38 the push before a face switch was planned as a ride and the record had no
+    plan_backoff: such a result is ``--no-mpc-backoff``'s, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["method"].pop("plan_backoff"))
+    assert stale_result(old, SETTINGS) == "method.plan_backoff False there, True now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, mpc_backoff=False)) is None
+
+
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
     """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
     path, _ = finished

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -14,7 +16,8 @@ from robosuite_push.policy import ImitationConfig, target_velocities
 from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
 from robosuite_push.search.methods import StepContext, make_method
 from robosuite_push.search.mpc import RideMPC
-from robosuite_push.search.planner import PushPlanner
+from robosuite_push.control.ride import aim_poses
+from robosuite_push.search.planner import PushPlanner, padded, ride_cost
 from tests.conftest import ROOT, approach
 
 ARC = ROOT / "demos" / "human" / "rest_arc30_r05.hdf5"
@@ -74,6 +77,38 @@ def test_a_step_keeps_its_plan_inside_the_bounds_and_warm_starts_the_next(pushin
     assert mpc._plan is None
 
 
+def test_a_push_the_rod_leaves_the_face_after_is_planned_with_the_back_off(pushing):
+    """With ``leave_step``, each sequence is its first ride step, then the rod backing off the
+    face by ``leave_step`` a step, every step scored against the next target; without it, the
+    rides go on."""
+    demo, env, evaluator, geometry = pushing
+    snapshot = take_snapshot(env)
+    ctx = dataclasses.replace(context(demo, env, evaluator, geometry, 40), leave_step=0.01)
+    for backoff in (True, False):
+        calls = []
+
+        def simulate(pushes, paths, horizon):
+            calls.append((paths, *evaluator.simulate(snapshot, pushes, paths, horizon)))
+            return calls[-1][1:]
+
+        mpc = RideMPC(samples=8, plan_backoff=backoff)
+        choice = mpc.plan(ctx, np.random.default_rng(0), simulate)
+        paths = np.concatenate([c[0] for c in calls])
+        into = (paths[:, :, :2] - ctx.face_centre[:2]) @ ctx.normal[:2]  # metres past the face, per step
+        if backoff:
+            np.testing.assert_allclose(paths[:, 2] - paths[:, 1], np.tile(-0.01 * ctx.normal, (len(paths), 1)),
+                                       atol=1e-12)
+            assert np.all(into[:, 1] < -0.005) and np.all(into[:, 0] > into[:, 1])
+            targets = padded(ctx.targets, mpc.horizon + 1)
+            waits = np.repeat(targets[1:2], mpc.horizon, axis=0)
+            aims = np.repeat(aim_poses(ctx.box_pose, targets, mpc.decay)[:1], mpc.horizon, axis=0)
+            poses = np.concatenate([c[1] for c in calls])
+            costs = ride_cost(poses, ctx.box_pose, waits, None, aims, CONTROL_FREQ, mpc.w_yaw)
+            assert choice.cost == pytest.approx(costs.min(), abs=1e-12)
+        else:
+            assert not np.allclose(paths[:, 2] - paths[:, 1], -0.01 * ctx.normal, atol=1e-3)  # the rides go on
+
+
 def test_mpc_follows_a_turn_and_counts_its_simulations():
     """The first 3 s of a person's arc (a rest, then the turn begins)."""
     demo = read_demo(ARC)
@@ -125,6 +160,12 @@ def test_the_scripts_help_gives_the_default_horizon():
     from robosuite_push.cli import MPC_HORIZON_HELP
 
     assert MPC_HORIZON_HELP.endswith(f"({RideMPC.horizon})")
+
+
+def test_the_scripts_help_says_the_back_off_is_planned():
+    from robosuite_push.cli import MPC_BACKOFF_HELP
+
+    assert RideMPC.plan_backoff and MPC_BACKOFF_HELP.endswith("(on)")
 
 
 def test_the_scripts_help_gives_the_default_decay():

@@ -51,6 +51,10 @@ class StepContext:
             per m/s).
         site_z: world height of the end-effector site while pushing, metres.
         control_freq: control steps per second.
+        leave_step: ``None`` if the rod is expected to stay on the face after this push; else
+            it is expected to leave it (the path a step on runs out of the face's reach, as
+            :func:`~robosuite_push.control.faces.choose_face` decides) and to back off its
+            normal by this many metres a control step (the re-contact's first leg).
     """
 
     step: int
@@ -70,6 +74,7 @@ class StepContext:
     lag: np.ndarray | None = None
     site_z: float = 0.0
     control_freq: float = 20.0
+    leave_step: float | None = None
 
 
 class Method(Protocol):
@@ -356,20 +361,22 @@ AUTO_METHOD = "mpc"
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
                 pusher_friction: float | None = None, mpc_horizon: int | None = None,
-                mpc_decay: float | None = None) -> Method:
+                mpc_decay: float | None = None, mpc_backoff: bool | None = None) -> Method:
     """A method by its ``--method`` name, with ``samples`` evaluations per step (default:
     :data:`DEFAULT_SAMPLES`) and ``force_cost`` (m/N) added to each candidate's cost (force
     pushes only). ``pusher_friction``: the rod's friction
     against the box if it is set (see ``PushBox``); CEM's and CMA-ES's push angle then stays
     inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``.
     ``mpc_horizon``: the steps each of ``mpc``'s sequences spans, ``mpc_decay`` the fraction of
-    the box's error its aims leave a step on (``None``: its own).
+    the box's error its aims leave a step on, ``mpc_backoff`` whether it plans the back-off after
+    a push the rod leaves the face after (``None``: its own).
     ``"auto"`` is :data:`AUTO_METHOD`."""
     cls = METHODS[AUTO_METHOD if name == "auto" else name]
     if cls is ConstantPush:
         return cls()
     if cls is RideMPC:  # samples: sequences per step, over at most its two rounds
-        given = {key: value for key, value in (("horizon", mpc_horizon), ("decay", mpc_decay)) if value is not None}
+        given = {key: value for key, value in (("horizon", mpc_horizon), ("decay", mpc_decay),
+                                               ("plan_backoff", mpc_backoff)) if value is not None}
         if not samples:
             return RideMPC(**given)
         iterations = min(RideMPC.iterations, samples)

@@ -18,6 +18,12 @@ the cross-entropy method with a warm start (as MuJoCo MPC's samplers and MPPI, W
 5. the best sequence simulated is kept: its first step is executed, the rest warm-starts the
    next step. If every sequence tips or lifts the box, the rod backs off for a step.
 
+A push after which the rod is expected to leave the face (``ctx.leave_step``: a side
+correction's, or the last before a corner) is followed not by the rest of its sequence but by
+the re-contact's back-off, and the arm, pressed towards a goal that leads the rod by its lag,
+carries the box on by millimetres meanwhile. Such a push is simulated as its first step and
+the back-off (``plan_backoff``), and scored against the target the ghost waits at.
+
 The simulations are the search env's (nominal mass and friction), so what is planned is what
 the arm and the box do, compliance and sideslip included; the execution env then differs by
 the gap.
@@ -62,6 +68,11 @@ class RideMPC:
         margin: distance kept from the face's edges, metres.
         retreat: how far the rod backs off when every sequence faulted, metres.
         start_depth: the press of a fresh plan (a new face), metres.
+        plan_backoff: plan a push the rod is expected to leave the face after
+            (``ctx.leave_step``: a side correction's, or the last before a corner) as that push
+            and the back-off that follows, every step scored against the target the ghost waits
+            at (README, "The push before a face switch plans the back-off"); ``False`` (until
+            stop 38): as a ride the switch cuts short.
     """
 
     horizon: int = 3
@@ -77,6 +88,7 @@ class RideMPC:
     margin: float = 0.008
     retreat: float = 0.005
     start_depth: float = 0.003
+    plan_backoff: bool = True
     name: str = "mpc"
     searches: ClassVar[bool] = True
     carried: ClassVar[tuple[str, ...]] = ("_plan",)
@@ -117,6 +129,12 @@ class RideMPC:
         # a random walk over the steps, scaled back to sigma: neighbouring steps move together
         scale = np.asarray(self.sigma, dtype=float) / np.sqrt(np.arange(1, h + 1))[:, None]
 
+        # a push the rod leaves the face after: the rod backs off next, and the box — carried on
+        # by the arm's momentum — is scored against the target the ghost waits at meanwhile
+        leaving = self.plan_backoff and ctx.leave_step is not None and h > 1
+        scored = np.repeat(targets[1:2], h, axis=0) if leaving else targets[1:]
+        scored_aims = np.repeat(aims[:1], h, axis=0) if leaving else aims
+
         best_cost, best = np.inf, None
         for _ in range(self.iterations):
             x = mean[None] + np.cumsum(rng.standard_normal((self.per_round, h, 3)), axis=1) * scale[None]
@@ -128,8 +146,11 @@ class RideMPC:
             x[..., 2] = np.clip(x[..., 0] + x[..., 2], -half_width, half_width) - x[..., 0]
             paths = ride_goals(aims, ctx.push_axis, ctx.box_size, x[..., 0] + x[..., 2], x[..., 1], ctx.rod, ctx.lag,
                                ctx.site_z, ctx.control_freq)
+            if leaving:
+                paths[:, 1:] = self._backoff(aims, ctx, x)
             poses, actions, ok = simulate([], paths, h)
-            cost = ride_cost(poses, ctx.box_pose, targets[1:], velocities, aims, ctx.control_freq, self.w_yaw, self.w_v)
+            cost = ride_cost(poses, ctx.box_pose, scored, velocities, scored_aims, ctx.control_freq, self.w_yaw,
+                             self.w_v)
             cost[~ok] = np.inf
             k = int(np.argmin(cost))
             if cost[k] < best_cost:
@@ -144,3 +165,13 @@ class RideMPC:
         sequence, goal, action, predicted = best
         self._plan = np.concatenate([sequence[1:], sequence[-1:]])
         return ride_choice(ctx, aims[0], goal, action, best_cost, predicted, sequence[0])
+
+    def _backoff(self, aims: np.ndarray, ctx, x: np.ndarray) -> np.ndarray:
+        """(N, H − 1, 3) goals backing the rod off the face after each ride's first step, from
+        where that step places it, ``ctx.leave_step`` metres a step."""
+        h = self.horizon
+        rods = ride_goals(aims[:1], ctx.push_axis, ctx.box_size, x[:, :1, 0] + x[:, :1, 2], x[:, :1, 1], ctx.rod,
+                          np.zeros(3), ctx.site_z, ctx.control_freq)  # (N, 1, 3), no lead
+        normal = face_axes(planar(ctx.box_pose)[2], ctx.push_axis)[0]
+        back = ctx.leave_step * np.arange(1, h)[:, None] * np.array([normal[0], normal[1], 0.0])
+        return rods - back[None]
