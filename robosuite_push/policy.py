@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.approach import ApproachPath
+from robosuite_push.control.approach import ApproachPath, backoff_step
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
 from robosuite_push.control.rest import RestGate, rest_ahead
@@ -407,7 +407,7 @@ class VideoImitationPolicy:
         after, ahead = targets[min(i + 1, self.steps)], targets[min(i + 1 + rule.lookahead, self.steps), :2]
         if choose_face(after, ahead, self.push_axis, rule) == self.push_axis:
             return None
-        return self._geometry.approach_speed / CONTROL_FREQ
+        return backoff_step(self._geometry, CONTROL_FREQ)
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

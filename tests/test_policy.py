@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pytest
 
+from robosuite_push.control.approach import backoff_step
 from robosuite_push.demo.io import read_demo
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import make_env
@@ -60,8 +61,8 @@ def test_the_rod_is_expected_to_leave_the_face_where_the_path_turns_away_from_it
     """The L-turn goes up (world +y, face 1's push), rests, then sideways (+x, face −2's). On
     face 1 the pushes the rod is expected to leave the face after — the switching rule, with the
     box on its target, would change face for the next — are on the second leg; on face −2, on
-    the first. The rod then backs off at the approach's speed. With no face switching it never
-    leaves."""
+    the first. The rod then backs off a step as the re-contact's back-off leg does. With no face
+    switching it never leaves."""
     policy = VideoImitationPolicy.from_settings(ROOT / "demos" / "l_turn.hdf5")
     try:
         xy = policy.target_poses[:, :2]
@@ -70,7 +71,7 @@ def test_the_rod_is_expected_to_leave_the_face_where_the_path_turns_away_from_it
             policy.push_axis = face
             leaving = [i for i in range(policy.steps) if policy._leave_step(i) is not None]
             assert leaving and set(leaving) <= set(leg), face
-            assert {policy._leave_step(i) for i in leaving} == {policy._geometry.approach_speed / 20.0}
+            assert {policy._leave_step(i) for i in leaving} == {backoff_step(policy._geometry, 20.0)}
         policy.config = dataclasses.replace(policy.config, face_switching=None)
         assert all(policy._leave_step(i) is None for i in range(policy.steps))
     finally:

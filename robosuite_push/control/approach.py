@@ -53,11 +53,23 @@ class ApproachSettings:
     max_hold: int = 40
 
 
+def _steps(distance: float, speed: float, control_freq: float) -> int:
+    """Control steps a leg of ``distance`` metres takes at up to ``speed`` m/s (at least one)."""
+    return max(1, int(np.ceil(distance / (speed / control_freq))))
+
+
 def _segment(a: np.ndarray, b: np.ndarray, speed: float, control_freq: float) -> np.ndarray:
     """Goals (K, 3) from ``a`` (exclusive) to ``b`` (inclusive) at ``speed`` m/s, one per step."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    n = max(1, int(np.ceil(np.linalg.norm(b - a) / (speed / control_freq))))
+    n = _steps(float(np.linalg.norm(b - a)), speed, control_freq)
     return a + (b - a) * (np.arange(1, n + 1)[:, None] / n)
+
+
+def backoff_step(geometry: PushGeometry, control_freq: float) -> float:
+    """How far the goal moves a control step, metres, on the leg that backs the rod straight
+    off the face it leaves (the first of :meth:`ApproachPath.to_face` with ``leave_normal``):
+    ``geometry.backoff`` in whole steps of at most ``approach_speed / control_freq``."""
+    return geometry.backoff / _steps(geometry.backoff, geometry.approach_speed, control_freq)
 
 
 def _safe_z(eef_pos: np.ndarray, geometry: PushGeometry) -> float:
