@@ -91,7 +91,8 @@ def cross_product(demos: Sequence[str | Path], methods: Sequence[str], seeds: Se
 
 #: The type of each JobSettings field whose default is ``None``.
 _NULLABLE = {"samples": int, "switch_lookahead": int, "switch_keep_angle": float, "switch_place_gain": float,
-             "mpc_horizon": int, "mpc_decay": float, "mpc_backoff": bool, "pusher_friction": float}
+             "mpc_horizon": int, "mpc_decay": float, "mpc_backoff": bool, "mpc_contact": float,
+             "pusher_friction": float}
 
 
 def _setting(name: str, value: Any, where: str) -> Any:

@@ -35,6 +35,9 @@ MPC_DECAY_HELP = "fraction of the box's error to the path that mpc's aims leave 
 #: ``--mpc-backoff``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.plan_backoff`).
 MPC_BACKOFF_HELP = ("mpc plans a push the rod leaves the face after with the back-off that follows, scored where the "
                     "target waits (on)")
+#: ``--mpc-contact-weight``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.w_contact`).
+MPC_CONTACT_HELP = ("metres of mpc's cost per metre its rod ends a sequence from where on the face the path's motion "
+                    "wants it, ≥ 0 (0.3; 0: none)")
 #: ``--pusher-friction``'s help.
 PUSHER_FRICTION_HELP = ("the rod tip's sliding friction against the box, e.g. 0.1 for PTFE, drawn by the gap as the "
                         "box's is (default: no tip, the box's own, 0.5 nominal)")

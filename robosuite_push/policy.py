@@ -230,7 +230,7 @@ class VideoImitationPolicy:
             raise ValueError("from_settings needs a Demo or a demo file")
         demo = with_pusher_friction(demo, settings.pusher_friction)
         method = make_method(settings.method, settings.samples, settings.force_cost, settings.pusher_friction,
-                             settings.mpc_horizon, settings.mpc_decay, settings.mpc_backoff)
+                             settings.mpc_horizon, settings.mpc_decay, settings.mpc_backoff, settings.mpc_contact)
         return cls(demo, method, settings.imitation_config(method.name))
 
     @property

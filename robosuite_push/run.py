@@ -71,6 +71,9 @@ class JobSettings:
         mpc_backoff: whether ``mpc`` plans a push the rod leaves the face after with the back-off
             that follows (``None``: its own, on,
             :attr:`~robosuite_push.search.mpc.RideMPC.plan_backoff`; off until stop 38).
+        mpc_contact: metres of ``mpc``'s cost per metre its rod ends a sequence from where on
+            the face the path's motion wants it, ≥ 0 (``None``: its own, 0.3,
+            :attr:`~robosuite_push.search.mpc.RideMPC.w_contact`; 0 until stop 40).
         steer_gain: rad/m, see :class:`~robosuite_push.imitation.ImitationConfig`.
         w_l: orientation weight of eq. 3.
         w_v: weight of the box's velocity error in the search's cost, seconds (0: eq. 3 alone).
@@ -102,6 +105,7 @@ class JobSettings:
     mpc_horizon: int | None = None
     mpc_decay: float | None = None
     mpc_backoff: bool | None = None
+    mpc_contact: float | None = None
     steer_gain: float = 0.0
     w_l: float = 100.0
     w_v: float = 0.05
@@ -133,6 +137,8 @@ class JobSettings:
             raise InputError(f"--switch-place-gain: must be in [0, 1], got {self.switch_place_gain}")
         if self.mpc_decay is not None and not 0.0 <= self.mpc_decay < 1.0:
             raise InputError(f"--mpc-decay: must be in [0, 1), got {self.mpc_decay}")
+        if self.mpc_contact is not None and not 0.0 <= self.mpc_contact < float("inf"):
+            raise InputError(f"--mpc-contact-weight: must be a number ≥ 0, got {self.mpc_contact}")
         if self.pusher_friction is not None and not 0.0 <= self.pusher_friction < float("inf"):
             raise InputError(f"--pusher-friction: must be a number ≥ 0, got {self.pusher_friction}")
         GapConfig.named(self.gap)
@@ -140,7 +146,7 @@ class JobSettings:
     def search(self) -> tuple[Method, ImitationConfig]:
         """The run's search method (``auto`` resolved) and its configuration."""
         method = make_method(self.method, self.samples, self.force_cost, self.pusher_friction, self.mpc_horizon,
-                             self.mpc_decay, self.mpc_backoff)
+                             self.mpc_decay, self.mpc_backoff, self.mpc_contact)
         return method, self.imitation_config(method.name)
 
     def imitation_config(self, method: str) -> ImitationConfig:
@@ -173,7 +179,7 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 #: Fields of the search configuration added after results were first written, each with the
 #: value the code had before it: a stored configuration without the field was made with that.
 ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
-                                            ("method", "plan_backoff"): False}
+                                            ("method", "plan_backoff"): False, ("method", "w_contact"): 0.0}
 
 
 def stale_result(folder: str | Path, settings: JobSettings) -> str | None:

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
@@ -63,6 +63,8 @@ def main() -> int:
                           help=MPC_DECAY_HELP)
     settings.add_argument("--mpc-backoff", action=argparse.BooleanOptionalAction, default=None,
                           help=MPC_BACKOFF_HELP)
+    settings.add_argument("--mpc-contact-weight", type=float, default=None, metavar="W", dest="mpc_contact",
+                          help=MPC_CONTACT_HELP)
     settings.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                           help=PUSHER_FRICTION_HELP)
     settings.add_argument("--workers", type=positive_int, default=None,
@@ -86,6 +88,7 @@ def main() -> int:
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
               "switch_lookahead", "switch_keep_angle", "switch_place_gain", "mpc_horizon", "mpc_decay", "mpc_backoff",
+              "mpc_contact",
               "pusher_friction", "workers", "gap",
               "baseline")
              if getattr(args, name) is not None}

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     default_workers, non_negative_float, positive_int, run, was_interrupted,
@@ -93,6 +93,8 @@ def main() -> int:
                         help=MPC_DECAY_HELP)
     parser.add_argument("--mpc-backoff", action=argparse.BooleanOptionalAction, default=None,
                         help=MPC_BACKOFF_HELP)
+    parser.add_argument("--mpc-contact-weight", type=float, default=None, metavar="W",
+                        help=MPC_CONTACT_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help=PUSHER_FRICTION_HELP)
     parser.add_argument("--workers", type=positive_int, default=default_workers(),
@@ -132,6 +134,7 @@ def main() -> int:
                            switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                            switch_place_gain=args.switch_place_gain,
                            mpc_horizon=args.mpc_horizon, mpc_decay=args.mpc_decay, mpc_backoff=args.mpc_backoff,
+                           mpc_contact=args.mpc_contact_weight,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)
     source = Path(args.from_video or args.demo or DEFAULT_DEMO)
     out = Path(args.out) if args.out else ROOT / "out" / f"{source.stem}_{args.method}_s{args.seed}"

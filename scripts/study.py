@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
-    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
@@ -90,6 +90,8 @@ def main() -> int:
                         help=MPC_DECAY_HELP)
     parser.add_argument("--mpc-backoff", action=argparse.BooleanOptionalAction, default=None,
                         help=MPC_BACKOFF_HELP)
+    parser.add_argument("--mpc-contact-weight", type=float, default=None, metavar="W",
+                        help=MPC_CONTACT_HELP)
     parser.add_argument("--pusher-friction", type=float, default=None, metavar="MU",
                         help=PUSHER_FRICTION_HELP)
     parser.add_argument("--gap", default="default", help="gap: default, strong, none")
@@ -151,7 +153,8 @@ def main() -> int:
                         pusher_friction=args.pusher_friction,
                         mpc_horizon=args.mpc_horizon if planned else None,
                         mpc_decay=args.mpc_decay if planned else None,
-                        mpc_backoff=args.mpc_backoff if planned else None)
+                        mpc_backoff=args.mpc_backoff if planned else None,
+                        mpc_contact=args.mpc_contact_weight if planned else None)
                     tag = ("_id" if settings.identify else "") + ("" if settings.switch_faces else "_onefaced")
                     tag += "" if settings.switch_lookahead is None else f"_la{settings.switch_lookahead}"
                     tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
@@ -159,6 +162,7 @@ def main() -> int:
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
                     tag += "" if settings.mpc_decay is None else f"_md{settings.mpc_decay:g}"
                     tag += "" if settings.mpc_backoff is None else f"_mb{int(settings.mpc_backoff)}"
+                    tag += "" if settings.mpc_contact is None else f"_mc{settings.mpc_contact:g}"
                     tag += "" if settings.pusher_friction is None else f"_mu{settings.pusher_friction:g}"
                     tag += "" if args.start_offset is None else "_start{:g},{:g},{:g}".format(*args.start_offset)
                     folder = out / Path(demo).stem / f"{method}_n{samples or 'default'}_h{settings.horizon}{tag}_s{seed}"

@@ -104,10 +104,10 @@ def test_read_jobs_json(tiny_demo, tmp_path):
 
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
     path = tmp_path / "jobs.json"
-    path.write_text(json.dumps([{"demo": str(tiny_demo), "mpc_backoff": False, "mpc_decay": 0.7}]))
+    path.write_text(json.dumps([{"demo": str(tiny_demo), "mpc_backoff": False, "mpc_decay": 0.7, "mpc_contact": 0}]))
     settings = read_jobs(path)[0].settings
-    assert settings.mpc_backoff is False and settings.mpc_decay == 0.7
-    assert settings.search()[0] == RideMPC(decay=0.7, plan_backoff=False)
+    assert settings.mpc_backoff is False and settings.mpc_decay == 0.7 and settings.mpc_contact == 0.0
+    assert settings.search()[0] == RideMPC(decay=0.7, plan_backoff=False, w_contact=0.0)
 
 
 def test_read_jobs_yaml(tiny_demo, tmp_path):

@@ -93,6 +93,21 @@ def test_the_mpc_backoff_reaches_the_planner_only():
     assert JobSettings(mpc_backoff=False).search()[0].plan_backoff is False
 
 
+def test_the_mpc_contact_weight_reaches_the_planner_only():
+    """``--mpc-contact-weight 0`` plans without the contact's cost (the planner until stop 40)."""
+    assert RideMPC().w_contact == 0.3
+    assert make_method("auto", mpc_contact=0.0) == RideMPC(w_contact=0.0)
+    assert make_method("mpc", 16, mpc_contact=1.0) == RideMPC(samples=16, w_contact=1.0)
+    assert make_method("paper", mpc_contact=0.0) == make_method("paper")
+    assert JobSettings(mpc_contact=0.0).search()[0].w_contact == 0.0
+
+
+@pytest.mark.parametrize("weight", [-0.1, float("nan"), float("inf")])
+def test_a_contact_weight_that_is_not_a_finite_number_at_least_zero_is_refused(weight):
+    with pytest.raises(InputError, match="--mpc-contact-weight: must be a number ≥ 0"):
+        JobSettings(mpc_contact=weight)
+
+
 @pytest.mark.parametrize("decay", [1.0, -0.1, float("nan")])
 def test_a_decay_outside_zero_to_one_is_refused(decay):
     """An aim that keeps all of the error (1) or more would never close on the path."""

@@ -88,6 +88,14 @@ def test_a_result_from_before_the_planned_back_off_is_caught(finished, tmp_path)
     assert stale_result(old, dataclasses.replace(SETTINGS, mpc_backoff=False)) is None
 
 
+def test_a_result_from_before_the_contact_cost_is_caught(finished, tmp_path):
+    """Before stop 40 a sequence paid nothing for where its rod ended on the face and the record
+    had no w_contact: such a result is ``--mpc-contact-weight 0``'s, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["method"].pop("w_contact"))
+    assert stale_result(old, SETTINGS) == "method.w_contact 0.0 there, 0.3 now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, mpc_contact=0.0)) is None
+
+
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
     """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
     path, _ = finished

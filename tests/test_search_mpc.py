@@ -15,7 +15,8 @@ from robosuite_push.imitation import imitate, load_checkpoint
 from robosuite_push.policy import ImitationConfig, target_velocities
 from robosuite_push.search.evaluate import SerialEvaluator, make_evaluator
 from robosuite_push.search.methods import StepContext, make_method
-from robosuite_push.search.mpc import RideMPC
+from robosuite_push.control.faces import recontact_offset
+from robosuite_push.search.mpc import RideMPC, contact_error
 from robosuite_push.control.ride import aim_poses
 from robosuite_push.search.planner import PushPlanner, padded, ride_cost
 from tests.conftest import ROOT, approach
@@ -91,7 +92,7 @@ def test_a_push_the_rod_leaves_the_face_after_is_planned_with_the_back_off(pushi
             calls.append((paths, *evaluator.simulate(snapshot, pushes, paths, horizon)))
             return calls[-1][1:]
 
-        mpc = RideMPC(samples=8, plan_backoff=backoff)
+        mpc = RideMPC(samples=8, plan_backoff=backoff, w_contact=0.0)  # the contact's cost: its own test
         choice = mpc.plan(ctx, np.random.default_rng(0), simulate)
         paths = np.concatenate([c[0] for c in calls])
         into = (paths[:, :, :2] - ctx.face_centre[:2]) @ ctx.normal[:2]  # metres past the face, per step
@@ -107,6 +108,46 @@ def test_a_push_the_rod_leaves_the_face_after_is_planned_with_the_back_off(pushi
             assert choice.cost == pytest.approx(costs.min(), abs=1e-12)
         else:
             assert not np.allclose(paths[:, 2] - paths[:, 1], -0.01 * ctx.normal, atol=1e-3)  # the rides go on
+
+
+def test_contact_error_is_the_rods_distance_along_the_face_from_the_wanted_offset():
+    """Box at yaw 30°, pushed on its +x face (the tangent is the box's +y): a rod 7 mm along it
+    and 2 cm behind it is 4 mm from a wanted offset of 3 mm, whatever its distance from the face."""
+    yaw = np.radians(30.0)
+    pose = np.array([0.1, -0.2, 0.8, np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+    normal, tangent = np.array([np.cos(yaw), np.sin(yaw)]), np.array([-np.sin(yaw), np.cos(yaw)])
+    rods = np.array([[*(pose[:2] - 0.02 * normal + 0.007 * tangent), 0.9],
+                     [*(pose[:2] - 0.05 * normal - 0.001 * tangent), 0.9]])
+    np.testing.assert_allclose(contact_error(rods, np.tile(pose, (2, 1)), 1, 0.003), [0.004, 0.004], atol=1e-12)
+    # on the −y face the tangent is the box's +x: the same rods are along it by their x in the box
+    np.testing.assert_allclose(contact_error(rods, np.tile(pose, (2, 1)), -2, 0.0), [0.02, 0.05], atol=1e-12)
+
+
+def test_the_contact_cost_is_added_to_each_sequences_cost(pushing):
+    """Each sequence's cost is ``ride_cost`` plus ``w_contact`` times its rod's distance from the
+    offset the path's motion wants (:func:`recontact_offset`, quasi-static, the horizon ahead)."""
+    demo, env, evaluator, geometry = pushing
+    snapshot = take_snapshot(env)
+    ctx = context(demo, env, evaluator, geometry, 40)
+    costs = {}
+    for w in (0.0, 0.3):
+        calls = []
+
+        def simulate(pushes, paths, horizon):
+            calls.append(evaluator.simulate(snapshot, pushes, paths, horizon))
+            return calls[-1]
+
+        mpc = RideMPC(samples=8, w_contact=w)
+        choice = mpc.plan(ctx, np.random.default_rng(0), simulate)
+        poses, _, ok, rods = (np.concatenate([c[j] for c in calls]) for j in range(4))
+        assert ok.all()
+        targets = padded(ctx.targets, mpc.horizon + 1)
+        wanted = recontact_offset(ctx.box_pose, targets[0], targets[3], 3 / CONTROL_FREQ, 1, ctx.box_size, 1.0,
+                                  mpc.margin)
+        costs[w] = (ride_cost(poses, ctx.box_pose, targets[1:], None, aim_poses(ctx.box_pose, targets, mpc.decay),
+                              CONTROL_FREQ, mpc.w_yaw) + w * contact_error(rods, poses[:, -1], 1, wanted))
+        assert choice.cost == pytest.approx(costs[w].min(), abs=1e-12)
+    assert abs(wanted) > 1e-3  # the arc turns the box: the wanted contact is off the face's centre
 
 
 def test_mpc_follows_a_turn_and_counts_its_simulations():
@@ -166,6 +207,12 @@ def test_the_scripts_help_says_the_back_off_is_planned():
     from robosuite_push.cli import MPC_BACKOFF_HELP
 
     assert RideMPC.plan_backoff and MPC_BACKOFF_HELP.endswith("(on)")
+
+
+def test_the_scripts_help_gives_the_default_contact_weight():
+    from robosuite_push.cli import MPC_CONTACT_HELP
+
+    assert f"({RideMPC.w_contact};" in MPC_CONTACT_HELP
 
 
 def test_the_scripts_help_gives_the_default_decay():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -34,8 +35,9 @@ def test_simulate_pushes_as_evaluate_does(pushing):
     pushes = [Push(f, centre + d * tangent, normal) for f in (2.0, 6.0) for d in (-0.01, 0.01)]
     targets = np.tile(env.box_pose, (2, 1))
     _, actions, outcomes = evaluator.evaluate(snapshot, pushes, targets[:1])
-    poses, sim_actions, ok = evaluator.simulate(snapshot, pushes, None, 1)
+    poses, sim_actions, ok, rods = evaluator.simulate(snapshot, pushes, None, 1)
     assert ok.all() and np.array_equal(sim_actions, actions) and np.array_equal(poses[:, 0], outcomes)
+    assert rods.shape == (4, 3) and np.isnan(rods).all()  # where a force push leaves the rod is not kept
 
 
 def test_simulate_paths_steps_the_goals_and_parallel_equals_serial(pushing):
@@ -45,17 +47,23 @@ def test_simulate_paths_steps_the_goals_and_parallel_equals_serial(pushing):
     aims = aim_poses(env.box_pose, demo.target_poses[:4], 0.7)
     paths = ride_goals(aims, 1, evaluator.env.scene.box_size, np.array([0.0, 0.02]), np.array([0.002, 0.008]), eef,
                        np.full(3, 0.16), geometry.site_z, CONTROL_FREQ)
-    poses, actions, ok = evaluator.simulate(snapshot, [], paths, 3)
-    assert ok.all() and poses.shape == (2, 3, 7)
+    poses, actions, ok, rods = evaluator.simulate(snapshot, [], paths, 3)
+    assert ok.all() and poses.shape == (2, 3, 7) and rods.shape == (2, 3)
     assert np.array_equal(actions[:, :3], paths[:, 0])
-    # the same by stepping each goal in turn
+    # the same by stepping each goal in turn; the rod where the site is after the last step
+    site = evaluator.env.robots[0].eef_site_id["right"]
     for k in range(2):
         evaluator.restore(snapshot)
         for h in range(3):
             assert np.array_equal(evaluator.step(np.concatenate([paths[k, h], actions[k, 3:]])), poses[k, h])
+        data = evaluator.env.sim.data
+        mujoco.mj_kinematics(evaluator.env.sim.model._model, data._data)
+        assert np.array_equal(rods[k], data.site_xpos[site])
+    tangent = face_frame(env.box_pose, 1, evaluator.env.scene.box_size)[2]
+    assert (rods[1] - rods[0]) @ tangent > 0.01  # the second ride's rod 2 cm along the face
     parallel = make_evaluator(lambda: StateCloningWrapper(make_env(demo.env_info)), 2, geometry, 100.0)
     try:
-        for a, b in zip(parallel.simulate(snapshot, [], paths, 3), (poses, actions, ok)):
+        for a, b in zip(parallel.simulate(snapshot, [], paths, 3), (poses, actions, ok, rods)):
             assert np.array_equal(a, b)
     finally:
         parallel.close()

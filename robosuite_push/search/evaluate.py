@@ -8,6 +8,7 @@ the two agree to 1e-11 (``tests/test_search_fast_step.py``).
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from robosuite_push.control.ik import DOWN_ROTVEC, Push, PushGeometry, push_action
@@ -58,6 +59,7 @@ class SerialEvaluator:
         self._rest_z = scene.box_rest_z()
         self._table_xy = np.asarray(scene.table_offset[:2], dtype=float)
         self._table_half = 0.5 * np.asarray(scene.table_full_size[:2], dtype=float)
+        self._site_id = self.env.robots[0].eef_site_id["right"]
         self.stepper = None
         if fast:
             from robosuite_push.search.fast_step import FastStepper, FaultLimits
@@ -157,7 +159,7 @@ class SerialEvaluator:
         return self.step(action, sync=False)
 
     def simulate(self, snapshot: Snapshot, pushes: list[Push] = (), paths: np.ndarray | None = None,
-                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Simulate candidates from ``snapshot`` for ``horizon`` control steps each; no cost.
 
         Args:
@@ -172,10 +174,13 @@ class SerialEvaluator:
             actions: (N + M, 6) each candidate's first OSC action.
             ok: (N + M,) False where the simulation faulted (see :meth:`evaluate`; counted in
                 :attr:`rejected`).
+            rods: (N + M, 3) the end-effector site after the last step, world frame, metres (where
+                the rod ends up on the face); NaN for the force pushes.
         """
         paths = np.zeros((0, horizon, 3)) if paths is None else np.asarray(paths, dtype=float)
         n, m = len(pushes), len(paths)
         poses, actions, ok = np.empty((n + m, horizon, 7)), np.empty((n + m, 6)), np.ones(n + m, dtype=bool)
+        rods = np.full((n + m, 3), np.nan)
         if n:
             if self.stepper is None:
                 raise NotImplementedError("simulate: force pushes need the compiled stepper (fast=True)")
@@ -206,6 +211,7 @@ class SerialEvaluator:
             else:
                 for h in range(horizon):
                     poses[n + k, h] = self.step(sequence[h])
+            rods[n + k] = self._site()
             reasons = [fault(pose, self._rest_z, self._table_half, self._table_xy) for pose in poses[n + k]]
             reason = next((r for r in reasons if r is not None), None)
             if reason is None and int(warnings.number.sum()) > before:
@@ -213,7 +219,14 @@ class SerialEvaluator:
             if reason is not None:
                 ok[n + k] = False
                 self.rejected[reason] = self.rejected.get(reason, 0) + 1
-        return poses, actions, ok
+        return poses, actions, ok, rods
+
+    def _site(self) -> np.ndarray:
+        """(3,) the end-effector site's world position in the search env's state now, metres
+        (kinematics recomputed: after a step MuJoCo's are those of the last substep's start)."""
+        sim = self.env.sim
+        mujoco.mj_kinematics(sim.model._model, sim.data._data)
+        return np.array(sim.data.site_xpos[self._site_id])
 
     def set_dynamics(self, mass: float, box_friction: float, table_friction: float | None = None) -> None:
         """Set the search env's box mass (kg) and the box's and table's sliding friction
@@ -296,7 +309,7 @@ class ParallelEvaluator:
                 for out in part]
 
     def simulate(self, snapshot: Snapshot, pushes: list[Push] = (), paths: np.ndarray | None = None,
-                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 horizon: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """As :meth:`SerialEvaluator.simulate`, pushes and paths split among the workers."""
         paths = np.zeros((0, horizon, 3)) if paths is None else np.asarray(paths, dtype=float)
         items = [("push", p) for p in pushes] + [("path", q) for q in paths]
@@ -307,7 +320,7 @@ class ParallelEvaluator:
             return worker.simulate(snapshot, mine, theirs, horizon)
 
         parts = self._split(run, items)
-        return tuple(np.concatenate([part[j] for part in parts]) for j in range(3))
+        return tuple(np.concatenate([part[j] for part in parts]) for j in range(4))
 
     def restore(self, snapshot: Snapshot) -> None:
         self.workers[0].restore(snapshot)

@@ -361,7 +361,8 @@ AUTO_METHOD = "mpc"
 
 def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
                 pusher_friction: float | None = None, mpc_horizon: int | None = None,
-                mpc_decay: float | None = None, mpc_backoff: bool | None = None) -> Method:
+                mpc_decay: float | None = None, mpc_backoff: bool | None = None,
+                mpc_contact: float | None = None) -> Method:
     """A method by its ``--method`` name, with ``samples`` evaluations per step (default:
     :data:`DEFAULT_SAMPLES`) and ``force_cost`` (m/N) added to each candidate's cost (force
     pushes only). ``pusher_friction``: the rod's friction
@@ -369,14 +370,16 @@ def make_method(name: str, samples: int | None = None, force_cost: float = 0.0,
     inside its cone, ``atan(μ)``, when that is narrower than the default ``max_angle``.
     ``mpc_horizon``: the steps each of ``mpc``'s sequences spans, ``mpc_decay`` the fraction of
     the box's error its aims leave a step on, ``mpc_backoff`` whether it plans the back-off after
-    a push the rod leaves the face after (``None``: its own).
+    a push the rod leaves the face after, ``mpc_contact`` its cost per metre of the rod's
+    distance from the contact the path wants (``None``: its own).
     ``"auto"`` is :data:`AUTO_METHOD`."""
     cls = METHODS[AUTO_METHOD if name == "auto" else name]
     if cls is ConstantPush:
         return cls()
     if cls is RideMPC:  # samples: sequences per step, over at most its two rounds
         given = {key: value for key, value in (("horizon", mpc_horizon), ("decay", mpc_decay),
-                                               ("plan_backoff", mpc_backoff)) if value is not None}
+                                               ("plan_backoff", mpc_backoff), ("w_contact", mpc_contact))
+                 if value is not None}
         if not samples:
             return RideMPC(**given)
         iterations = min(RideMPC.iterations, samples)

@@ -24,6 +24,16 @@ the re-contact's back-off, and the arm, pressed towards a goal that leads the ro
 carries the box on by millimetres meanwhile. Such a push is simulated as its first step and
 the back-off (``plan_backoff``), and scored against the target the ghost waits at.
 
+Where the rod ends up on the face is a slow state three steps do not see the price of. Parked
+off the face's centre on a straight path, the rod can still hold the box's yaw by pressing at a
+slant, its force's line through the box's centre, but the slant slides the box sideways, a
+fraction of a millimetre a step, until a side correction. Bringing the rod back to the centre
+costs a few steps of turning, which a 3-step sum never repays. So every sequence also pays
+``w_contact`` times how far along the face its rod ends from the contact the path's motion over
+the horizon wants of the quasi-static model (:func:`~robosuite_push.control.faces.recontact_offset`,
+the same rule that places the rod on a new face; the centre on a straight path): a terminal cost
+on the contact (README, "Where the rod ends up on the face").
+
 The simulations are the search env's (nominal mass and friction), so what is planned is what
 the arm and the box do, compliance and sideslip included; the execution env then differs by
 the gap.
@@ -46,6 +56,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from robosuite_push.control.faces import recontact_offset
 from robosuite_push.control.ride import aim_poses, face_axes, planar, ride_goals
 from robosuite_push.search.planner import Choice, Simulate, padded, retreat_choice, ride_choice, ride_cost
 
@@ -73,6 +84,9 @@ class RideMPC:
             and the back-off that follows, every step scored against the target the ghost waits
             at (README, "The push before a face switch plans the back-off"); ``False`` (until
             stop 38): as a ride the switch cuts short.
+        w_contact: metres of cost per metre the rod ends the sequence away from the contact the
+            path's motion wants (:func:`contact_error`; README, "Where the rod ends up on the
+            face"); 0 (until stop 40): none.
     """
 
     horizon: int = 3
@@ -89,6 +103,7 @@ class RideMPC:
     retreat: float = 0.005
     start_depth: float = 0.003
     plan_backoff: bool = True
+    w_contact: float = 0.3
     name: str = "mpc"
     searches: ClassVar[bool] = True
     carried: ClassVar[tuple[str, ...]] = ("_plan",)
@@ -135,6 +150,10 @@ class RideMPC:
         scored = np.repeat(targets[1:2], h, axis=0) if leaving else targets[1:]
         scored_aims = np.repeat(aims[:1], h, axis=0) if leaving else aims
 
+        # where on the face the path's motion over the horizon wants the rod (quasi-static)
+        wanted = recontact_offset(ctx.box_pose, targets[0], targets[h], h / ctx.control_freq, ctx.push_axis,
+                                  ctx.box_size, 1.0, self.margin) if self.w_contact else 0.0
+
         best_cost, best = np.inf, None
         for _ in range(self.iterations):
             x = mean[None] + np.cumsum(rng.standard_normal((self.per_round, h, 3)), axis=1) * scale[None]
@@ -148,9 +167,11 @@ class RideMPC:
                                ctx.site_z, ctx.control_freq)
             if leaving:
                 paths[:, 1:] = self._backoff(aims, ctx, x)
-            poses, actions, ok = simulate([], paths, h)
+            poses, actions, ok, rods = simulate([], paths, h)
             cost = ride_cost(poses, ctx.box_pose, scored, velocities, scored_aims, ctx.control_freq, self.w_yaw,
                              self.w_v)
+            if self.w_contact:
+                cost += self.w_contact * contact_error(rods, poses[:, -1], ctx.push_axis, wanted)
             cost[~ok] = np.inf
             k = int(np.argmin(cost))
             if cost[k] < best_cost:
@@ -175,3 +196,19 @@ class RideMPC:
         normal = face_axes(planar(ctx.box_pose)[2], ctx.push_axis)[0]
         back = ctx.leave_step * np.arange(1, h)[:, None] * np.array([normal[0], normal[1], 0.0])
         return rods - back[None]
+
+
+def contact_error(rods: np.ndarray, poses: np.ndarray, push_axis: int, wanted: float) -> np.ndarray:
+    """(N,) how far along the pushed face the rod is from where the path's motion wants it,
+    metres: ``|(rod − box) · tangent − wanted|``.
+
+    Args:
+        rods: (N, 3) the end-effector site, world frame, metres.
+        poses: (N, 7) the box then.
+        push_axis: the pushed face.
+        wanted: the contact offset along the face's tangent from its centre, metres
+            (:func:`~robosuite_push.control.faces.recontact_offset`).
+    """
+    box = planar(poses)
+    tangent = face_axes(box[:, 2], push_axis)[1]
+    return np.abs(((rods[:, :2] - box[:, :2]) * tangent).sum(axis=1) - wanted)

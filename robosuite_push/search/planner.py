@@ -63,9 +63,9 @@ class Choice:
     x: np.ndarray
 
 
-#: ``simulate(pushes, paths, horizon) -> (poses (N, H, 7), actions (N, 6), ok (N,))``, as
-#: :meth:`~robosuite_push.search.evaluate.SerialEvaluator.simulate` from the step's snapshot.
-Simulate = Callable[[list, np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``simulate(pushes, paths, horizon) -> (poses (N, H, 7), actions (N, 6), ok (N,), rods (N, 3))``,
+#: as :meth:`~robosuite_push.search.evaluate.SerialEvaluator.simulate` from the step's snapshot.
+Simulate = Callable[[list, np.ndarray, int], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 
 @dataclass
@@ -138,7 +138,7 @@ class PushPlanner:
         def rides(offset, depth, lateral):
             paths = ride_goals(aims, ctx.push_axis, ctx.box_size, offset + lateral, depth, ctx.rod, ctx.lag, ctx.site_z,
                                ctx.control_freq)
-            poses, actions, ok = simulate([], paths, h)
+            poses, actions, ok, _ = simulate([], paths, h)
             cost = self.cost(poses, ctx.box_pose, targets[1:], velocities, aims, ctx.control_freq)
             cost[~ok] = np.inf
             return paths, poses, actions, cost
