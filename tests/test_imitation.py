@@ -266,11 +266,12 @@ def _box_after_leaving(result) -> tuple[np.ndarray, np.ndarray]:
 def test_the_push_before_a_switch_plans_the_box_sliding_on(tmp_path):
     """The rod's momentum carries the box on after the face's last push. Planned with the
     back-off after it (``plan_backoff``, the default), it slides on less than planned as a ride
-    the switch cuts short: the first 1.5 s of face30_fast's pushes, whose side corrections
-    alternate with the path's face."""
+    the switch cuts short: the first 2 s of face30_fast's pushes, whose side corrections
+    alternate with the path's face (1.5 s until stop 40, whose contact cost leaves fewer side
+    corrections in it)."""
     demo = read_demo(ROOT / "demos" / "human" / "face30_fast_arc30_r06.hdf5")
-    path = write_demo(tmp_path / "slanted.hdf5", dataclasses.replace(demo, target_times=demo.target_times[:30],
-                                                                    target_poses=demo.target_poses[:30]))
+    path = write_demo(tmp_path / "slanted.hdf5", dataclasses.replace(demo, target_times=demo.target_times[:40],
+                                                                    target_poses=demo.target_poses[:40]))
     travel = {}
     for backoff in (True, False):
         run_job(path, JobSettings(workers=2, mpc_backoff=backoff), tmp_path / str(backoff))
