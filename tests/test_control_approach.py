@@ -62,3 +62,51 @@ def test_backoff_step_is_the_spacing_of_the_back_off_leg(backoff, speed):
     np.testing.assert_allclose(spacing, backoff_step(geometry, CONTROL_FREQ), rtol=1e-12)
     assert backoff_step(geometry, CONTROL_FREQ) <= speed / CONTROL_FREQ + 1e-15
     np.testing.assert_allclose(spacing.sum(), backoff)
+
+
+def _walk(path: ApproachPath, rod_at) -> list[np.ndarray]:
+    """The goals ``path`` gives a rod that is wherever ``rod_at(goal)`` puts it after each step."""
+    goals, rod = [], rod_at(None)
+    while (goal := path.next_goal(rod)) is not None:
+        goals.append(goal)
+        rod = rod_at(goal)
+    return goals
+
+
+BOX = np.array([0.2, 0.0, 0.825, 1.0, 0.0, 0.0, 0.0])  # a 10 cm box at (0.2, 0), square to the world
+GEOMETRY = PushGeometry((0.1, 0.1, 0.05), 0.8)
+
+
+def test_a_path_followed_to_the_goal_never_stalls():
+    """A rod that gets to every goal: the legs are the ones planned, and none stalls."""
+    path = ApproachPath.to_face(np.array([0.1, -0.2, 0.9]), BOX, 2, GEOMETRY, CONTROL_FREQ)
+    planned = np.concatenate([goals for goals, _ in path.legs])
+    goals = _walk(path, lambda goal: np.array([0.1, -0.2, 0.9]) if goal is None else goal)
+    np.testing.assert_array_equal(np.array(goals), planned)
+    assert path.stalls == []
+
+
+@pytest.mark.parametrize("short_by, moves_in", [(0.03, True), (0.09, False)])
+def test_a_stalled_way_down_moves_in_from_where_the_rod_is(short_by, moves_in):
+    """A rod that cannot get within ``short_by`` (along the face, x) of the end of the way
+    across, as an arm locked straight cannot: the way across and the way down stall, and the
+    move in goes from where the rod is straight along the face's normal (+y) to its place at
+    the rod's own offset, 3 cm off the centre. 9 cm off is beside the 10 cm face: the rod stays
+    where it is. No goal comes nearer the face than its place."""
+    start = np.array([0.1, -0.2, 0.9])
+    path = ApproachPath.to_face(start, BOX, 2, GEOMETRY, CONTROL_FREQ)
+    cap = path.legs[1][0][-1][0] - short_by
+    goals = _walk(path, lambda goal: start if goal is None else np.array([min(goal[0], cap), goal[1], goal[2]]))
+    assert path.stalls == [1, 2]  # the way across and the way down; the move in gets where it goes
+    staging = path.legs[2][0][-1]
+    rod = np.array([cap, staging[1], staging[2]])
+    last = path.legs[-1][0]
+    centre, normal, tangent = face_frame(BOX, 2, GEOMETRY.box_size)
+    if moves_in:
+        assert tangent[0] == pytest.approx(-1.0)  # the face's tangent is −x: short of it is +short_by along it
+        np.testing.assert_allclose(last[-1], pre_contact(BOX, 2, GEOMETRY, short_by), atol=1e-12)
+        np.testing.assert_allclose((last - rod) @ tangent, 0.0, atol=1e-12)  # straight in: nothing along the face
+        assert np.all(np.diff(last @ normal) > 0) and (last[0] - rod) @ normal > 0
+    else:
+        np.testing.assert_array_equal(last, rod[None])
+    assert max(np.array(goals) @ normal) <= pre_contact(BOX, 2, GEOMETRY) @ normal + 1e-12

@@ -10,7 +10,13 @@ millimetres from it. Two forms:
   the ends of the arm's reach, see :mod:`robosuite_push.demo.placement`), so the rod comes down
   :attr:`ApproachSettings.gap` further back than its place, waits until it has settled there,
   and only then moves in, slowly, at pushing height. Lowered straight onto its place, it can
-  catch the face's top edge and knock the box by millimetres before the first push.
+  catch the face's top edge and knock the box by millimetres before the first push. A leg
+  whose hold runs out with the rod still far from its end has *stalled* (far out, the arm's
+  elbow can lock straight, and the OSC cannot shorten a straight arm). A stalled way down
+  ends where the rod is: the move in then goes from there straight towards the face, or, if
+  the rod is beside it, not at all. Moved in towards a place centimetres to its side, the rod
+  drags along the face and slides the box (README, "A stalled re-contact no longer knocks the
+  box").
 - :func:`approach_waypoints`, open loop (a fixed goal sequence, for recordings that must not
   depend on the arm: the synthetic demo, benchmark set-ups).
 
@@ -19,10 +25,12 @@ Frames and units: world frame, metres, seconds; goals are end-effector site posi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from robosuite_push.control.faces import EDGE_MARGIN
 from robosuite_push.control.ik import PushGeometry, face_frame, pre_contact
 from robosuite_push.env.pusher import TIP_TO_SITE
 
@@ -42,6 +50,8 @@ class ApproachSettings:
         final_tolerance: the same behind the face, metres.
         max_hold: most control steps a leg's end is held waiting for the rod (then the path goes
             on regardless).
+        stall_distance: metres; a leg whose hold runs out with the rod further than this from
+            its end has stalled (:attr:`ApproachPath.stalls`).
     """
 
     gap: float = 0.04
@@ -51,6 +61,7 @@ class ApproachSettings:
     descent_tolerance: float = 0.002
     final_tolerance: float = 0.001
     max_hold: int = 40
+    stall_distance: float = 0.02
 
 
 def _steps(distance: float, speed: float, control_freq: float) -> int:
@@ -88,12 +99,19 @@ class ApproachPath:
     Args:
         legs: ``(goals (K, 3), tolerance m)`` per leg, in order.
         max_hold: most steps each leg's end is held.
+        stall_distance: metres from its end the rod must be, when a leg's hold runs out, for the
+            leg to count as stalled.
+        last_from: if the leg before the last stalls, the last leg is rebuilt from where the rod
+            is: ``last_from(eef_pos (3,))`` gives its goals (K, 3).
     """
 
-    def __init__(self, legs: list[tuple[np.ndarray, float]], max_hold: int) -> None:
+    def __init__(self, legs: list[tuple[np.ndarray, float]], max_hold: int, stall_distance: float = np.inf,
+                 last_from: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.legs = [(np.asarray(goals, dtype=float), float(tol)) for goals, tol in legs]
-        self.max_hold = int(max_hold)
+        self.max_hold, self.stall_distance, self._last_from = int(max_hold), float(stall_distance), last_from
         self._leg, self._k, self._held = 0, 0, 0
+        #: Indices of the legs that stalled so far.
+        self.stalls: list[int] = []
 
     @property
     def end(self) -> np.ndarray:
@@ -108,9 +126,15 @@ class ApproachPath:
             if self._k < len(goals):
                 self._k += 1
                 return goals[self._k - 1]
-            if self._held < self.max_hold and np.linalg.norm(np.asarray(eef_pos) - goals[-1]) > tolerance:
+            off = float(np.linalg.norm(np.asarray(eef_pos) - goals[-1]))
+            if self._held < self.max_hold and off > tolerance:
                 self._held += 1
                 return goals[-1]
+            if off > tolerance and off > self.stall_distance:
+                self.stalls.append(self._leg)
+                if self._leg == len(self.legs) - 2 and self._last_from is not None:
+                    self.legs[-1] = (np.asarray(self._last_from(np.asarray(eef_pos, dtype=float)), dtype=float),
+                                     self.legs[-1][1])
             self._leg, self._k, self._held = self._leg + 1, 0, 0
         return None
 
@@ -123,7 +147,10 @@ class ApproachPath:
         metres along the face from its centre: back off the face being left (``leave_normal``,
         its inward normal (3,), if the rod is on one) by ``geometry.backoff``, up to the safe
         height, across, down ``settings.gap`` behind the place, in to
-        :func:`~robosuite_push.control.ik.pre_contact`."""
+        :func:`~robosuite_push.control.ik.pre_contact`. If the way down stalls, the move in goes
+        from where the rod is along the face's inward normal, to the place at the rod's own
+        offset along the face, or nowhere if the rod is beside the face (within
+        :data:`~robosuite_push.control.faces.EDGE_MARGIN` of its edges or beyond)."""
         s, speed = settings, geometry.approach_speed
         eef = np.asarray(eef_pos, dtype=float)
         legs: list[tuple[np.ndarray, float]] = []
@@ -139,7 +166,16 @@ class ApproachPath:
                  (_segment(up, above, speed, control_freq), s.travel_tolerance),
                  (_segment(above, staging, s.descent_speed, control_freq), s.descent_tolerance),
                  (_segment(staging, place, s.in_speed, control_freq), s.final_tolerance)]
-        return cls(legs, s.max_hold)
+        centre, _, tangent = face_frame(box_pose, push_axis, geometry.box_size)
+        half_width = 0.5 * float(geometry.box_size[2 - abs(push_axis)]) - EDGE_MARGIN
+
+        def straight_in(rod: np.ndarray) -> np.ndarray:
+            along = float((rod - centre) @ tangent)
+            if abs(along) > half_width:
+                return rod[None]
+            return _segment(rod, pre_contact(box_pose, push_axis, geometry, along), s.in_speed, control_freq)
+
+        return cls(legs, s.max_hold, s.stall_distance, straight_in)
 
 
 def approach_waypoints(
