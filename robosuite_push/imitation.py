@@ -302,6 +302,7 @@ def imitate(
         rest_steps=int(a["held"].sum()),
         infeasible_steps=infeasible,
         face_switches=len(changed),
+        approach_stalls=policy.stalls,
         candidate_evaluations=evaluator.evaluations,
         rejected_candidates=evaluator.rejected,
         wall_time_s=wall,

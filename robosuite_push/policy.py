@@ -208,6 +208,9 @@ class VideoImitationPolicy:
         self._env = None
         self._rng = np.random.default_rng(config.seed)
         self._next_step = 0
+        #: How many legs of the approach and the re-contacts stalled so far
+        #: (:attr:`~robosuite_push.control.approach.ApproachPath.stalls`).
+        self.stalls = 0
         self._pending = None  # (snapshot before, action) of the push executed last, not yet taken in
         self._plan: Iterator[np.ndarray] = iter(())
         #: Wall time of the policy's own work: ``approach`` (and re-contacts), ``search`` and
@@ -264,6 +267,7 @@ class VideoImitationPolicy:
             if self.identifier is not None and state["identifier"] is not None:
                 self.identifier.load_state(state["identifier"])
             self.evaluator.set_counts(int(state["evaluations"]), dict(state["rejected"]))
+            self.stalls = int(state.get("stalls", 0))  # (checkpoints from before stop 41 have none)
         self._next_step = first
         self._plan = self._actions(first)
 
@@ -307,6 +311,7 @@ class VideoImitationPolicy:
             "identifier": self.identifier.state() if self.identifier is not None else None,
             "evaluations": self.evaluator.evaluations,
             "rejected": dict(self.evaluator.rejected),
+            "stalls": self.stalls,
         }
 
     def close(self) -> None:
@@ -350,6 +355,7 @@ class VideoImitationPolicy:
         while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("approach", 0, self.push_axis)
             yield hold_action(goal)
+        self.stalls += len(path.stalls)
 
     def _recontact(self, i: int, box_pose: np.ndarray, face: int) -> Iterator[np.ndarray]:
         """From the pushed face to behind ``face``, closed loop (the box untouched, the ghost
@@ -366,6 +372,7 @@ class VideoImitationPolicy:
         while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("recontact", i, face)
             yield hold_action(goal)
+        self.stalls += len(path.stalls)
 
     def _push(self, i: int, box_pose: np.ndarray) -> np.ndarray:
         """Push ``i`` from the env's state now: held while the target rests (the rest gate), else

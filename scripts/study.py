@@ -221,6 +221,7 @@ def main() -> int:
         pre_push = max(m.get("pre_push_displacement_mm", np.nan) for m in ms)
         infeasible = np.mean([m.get("infeasible_steps", np.nan) for m in ms])
         switches = np.mean([m.get("face_switches", np.nan) for m in ms])  # re-contacts on another face
+        stalls = sum(m.get("approach_stalls", 0) for m in ms)
         recontact = _recontact_motion(ms)
         ran = sorted({m["method"] for m in ms})  # what "auto" chose
         shown = method if ran == [method] else f"{method} → {'/'.join(ran)}"
@@ -236,7 +237,7 @@ def main() -> int:
                       "final_position_error_cm": final.mean(), "wall_time_s": wall.mean(),
                       "per_seed_position_error_cm": pos.tolist(), "faulted": faulted,
                       "methods_run": ran, "pre_push_displacement_mm_max": pre_push,
-                      "infeasible_steps_mean": infeasible, "face_switches_mean": switches,
+                      "infeasible_steps_mean": infeasible, "face_switches_mean": switches, "approach_stalls": stalls,
                       "recontact_motion_mm_mean": None if recontact is None else recontact[0],
                       "recontact_motion_mm_max": None if recontact is None else recontact[1],
                       "mean_along_track_error_cm": None if track is None else track[0],

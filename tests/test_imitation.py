@@ -126,6 +126,7 @@ def l_turn_runs(tmp_path_factory):
 def test_switching_faces_follows_a_sideways_path(l_turn_runs):
     (switched, result), (one_face, _) = l_turn_runs[True], l_turn_runs[False]
     assert switched["face_switches"] >= 1 and one_face["face_switches"] == 0
+    assert switched["approach_stalls"] == 0 and one_face["approach_stalls"] == 0  # every leg got to its end
     assert switched["mean_position_error_cm"] < 0.6
     assert switched["mean_position_error_cm"] < 0.3 * one_face["mean_position_error_cm"]
     axes = result.datasets["push/face_axis"]

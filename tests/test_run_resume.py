@@ -76,6 +76,7 @@ def test_kill_and_resume_equals_uninterrupted(tmp_path, short_demo, sig, extra, 
     np.testing.assert_array_equal(a.actions, b.actions)
     np.testing.assert_array_equal(a.datasets["push/f"], b.datasets["push/f"])
     np.testing.assert_array_equal(a.datasets["push/action_index"], b.datasets["push/action_index"])
+    assert a.attrs["metrics"]["approach_stalls"] == b.attrs["metrics"]["approach_stalls"]
     if demo is not None:
         assert len(set(b.datasets["push/face_axis"][:at].tolist())) > 1  # the switch came before the interrupt
 
