@@ -26,6 +26,10 @@ KEEP_ANGLE_HELP = "the pushed face is kept while the wanted motion is within thi
 #: :attr:`robosuite_push.control.faces.FaceSwitching.place_gain`).
 PLACE_GAIN_HELP = ("where on a new face the rod lands, as a fraction of the offset the path's motion wants of the "
                    "quasi-static model, in [0, 1] (0.7; 0: the face's centre)")
+#: ``--switch-round``'s help (a test holds it to
+#: :attr:`robosuite_push.control.faces.FaceSwitching.go_round` and ``ApproachSettings.far_reach``).
+SWITCH_ROUND_HELP = ("a re-contact that would pass over the box more than 0.75 m from the robot's base goes round it "
+                     "at pushing height (on)")
 #: ``--switch-lookahead``'s help (a test holds it to :data:`robosuite_push.run.SWITCH_LOOKAHEAD`).
 LOOKAHEAD_HELP = "control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)"
 #: ``--mpc-horizon``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.horizon`).

@@ -197,7 +197,9 @@ class VideoImitationPolicy:
 
         self.evaluator = make_evaluator(search_env, config.workers, self._geometry, config.w_l, config.horizon,
                                         fast=config.fast, w_v=config.w_v)
-        arm = unwrap(self.evaluator.env).robots[0].composite_controller.part_controllers["right"]
+        robot = unwrap(self.evaluator.env).robots[0]
+        arm = robot.composite_controller.part_controllers["right"]
+        self._base_xy = np.array(robot.sim.data.get_body_xpos(robot.robot_model.root_body)[:2])  # world, m
         self._lag = np.asarray(arm.kd[:3], dtype=float) / np.asarray(arm.kp[:3], dtype=float)  # s
         self.identifier = None
         if config.identification is not None:
@@ -368,7 +370,7 @@ class VideoImitationPolicy:
         offset = recontact_offset(box_pose, targets[i], targets[ahead], (ahead - i) / CONTROL_FREQ, face,
                                   self._box_size, rule.place_gain)
         path = ApproachPath.to_face(self._eef(), box_pose, face, self._geometry, CONTROL_FREQ, leave_normal=old_normal,
-                                    offset=offset)
+                                    offset=offset, base_xy=self._base_xy if rule.go_round else None)
         while (goal := path.next_goal(self._eef())) is not None:
             self.last = ActionInfo("recontact", i, face)
             yield hold_action(goal)

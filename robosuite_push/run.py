@@ -91,6 +91,8 @@ class JobSettings:
             path's motion wants (in [0, 1]; ``None``: 0.7,
             :attr:`~robosuite_push.control.faces.FaceSwitching.place_gain`; 0, the face's centre,
             until stop 37).
+        switch_round: whether a re-contact far out goes round the box at pushing height (``None``:
+            on, :attr:`~robosuite_push.control.faces.FaceSwitching.go_round`; off until stop 41).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -115,6 +117,7 @@ class JobSettings:
     switch_lookahead: int | None = None
     switch_keep_angle: float | None = None
     switch_place_gain: float | None = None
+    switch_round: bool | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -159,6 +162,8 @@ class JobSettings:
             switching = dataclasses.replace(switching, keep_angle=math.radians(self.switch_keep_angle))
         if self.switch_place_gain is not None:
             switching = dataclasses.replace(switching, place_gain=self.switch_place_gain)
+        if self.switch_round is not None:
+            switching = dataclasses.replace(switching, go_round=self.switch_round)
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
@@ -179,6 +184,7 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 #: Fields of the search configuration added after results were first written, each with the
 #: value the code had before it: a stored configuration without the field was made with that.
 ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
+                                            ("imitation", "face_switching", "go_round"): False,
                                             ("method", "plan_backoff"): False, ("method", "w_contact"): 0.0}
 
 

@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
     KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
+    SWITCH_ROUND_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
     positive_int, run,
@@ -84,6 +85,8 @@ def main() -> int:
                         help=KEEP_ANGLE_HELP)
     parser.add_argument("--switch-place-gain", type=float, default=None, metavar="FRACTION",
                         help=PLACE_GAIN_HELP)
+    parser.add_argument("--switch-round", action=argparse.BooleanOptionalAction, default=None,
+                        help=SWITCH_ROUND_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
     parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -149,7 +152,7 @@ def main() -> int:
                         w_l=args.w_l, w_v=args.w_v, force_cost=args.force_cost, workers=args.workers,
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
-                        switch_place_gain=args.switch_place_gain,
+                        switch_place_gain=args.switch_place_gain, switch_round=args.switch_round,
                         pusher_friction=args.pusher_friction,
                         mpc_horizon=args.mpc_horizon if planned else None,
                         mpc_decay=args.mpc_decay if planned else None,
@@ -159,6 +162,7 @@ def main() -> int:
                     tag += "" if settings.switch_lookahead is None else f"_la{settings.switch_lookahead}"
                     tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
                     tag += "" if settings.switch_place_gain is None else f"_pg{settings.switch_place_gain:g}"
+                    tag += "" if settings.switch_round is None else f"_sr{int(settings.switch_round)}"
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
                     tag += "" if settings.mpc_decay is None else f"_md{settings.mpc_decay:g}"
                     tag += "" if settings.mpc_backoff is None else f"_mb{int(settings.mpc_backoff)}"

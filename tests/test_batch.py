@@ -102,6 +102,14 @@ def test_read_jobs_json(tiny_demo, tmp_path):
     assert last.demo == tiny_demo.resolve()  # relative to the job file's folder
 
 
+def test_read_jobs_takes_the_way_round(tiny_demo, tmp_path):
+    path = tmp_path / "jobs.json"
+    path.write_text(json.dumps([{"demo": str(tiny_demo), "switch_round": False}, {"demo": str(tiny_demo), "out": "b"}]))
+    first, second = (job.settings for job in read_jobs(path))
+    assert first.switch_round is False and second.switch_round is None
+    assert first.imitation_config("mpc").face_switching.go_round is False
+
+
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
     path = tmp_path / "jobs.json"
     path.write_text(json.dumps([{"demo": str(tiny_demo), "mpc_backoff": False, "mpc_decay": 0.7, "mpc_contact": 0}]))
@@ -129,6 +137,7 @@ def test_read_jobs_yaml(tiny_demo, tmp_path):
     ('[{"demo": "DEMO", "identify": 1}]', "job 1: identify must be bool"),
     ('[{"demo": "DEMO", "pusher_friction": "low"}]', "job 1: pusher_friction must be float"),
     ('[{"demo": "DEMO", "mpc_backoff": "no"}]', "job 1: mpc_backoff must be bool"),
+    ('[{"demo": "DEMO", "switch_round": "yes"}]', "job 1: switch_round must be bool"),
     ('[{"demo": "DEMO", "method": "nope"}]', "job 1: --method: unknown method"),
     ('[{"demo": "DEMO", "seed": [0, 1], "out": "x"}]', "'out' must be one folder"),
     ('[{"demo": "DEMO", "out": "../x"}]', "must be a relative folder"),

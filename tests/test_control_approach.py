@@ -13,11 +13,13 @@ from robosuite_push.env.pusher import ROD_RADIUS
 from tests.conftest import approach, box_at, rod_box_force
 
 
+@pytest.mark.parametrize("far", [False, True])
 @pytest.mark.parametrize("new_axis, offset", [(-2, 0.0), (1, 0.0), (-1, 0.0), (1, -0.04), (-1, 0.04)])
-def test_recontact_goes_around_without_touching_the_box(scene, new_axis, offset):
+def test_recontact_goes_around_without_touching_the_box(scene, new_axis, offset, far):
     """Pressed on the -y face (push +2), the rod backs off, goes round and ends behind the
     opposite or a side face, at its centre or 4 cm off it, as the policy's re-contact does; the
-    box does not move and the rod never touches it."""
+    box does not move and the rod never touches it. Over the box, or (``far``: the robot's base
+    given as 2 m away, beyond ``far_reach``) round it at pushing height."""
     start = box_at(scene, y=-0.1, yaw=0.3)
     env = make_env(env_info(scene, start))
     geometry, centre, normal = approach(env, scene, push_axis=2)
@@ -30,7 +32,11 @@ def test_recontact_goes_around_without_touching_the_box(scene, new_axis, offset)
     def eef():
         return np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
 
-    path = ApproachPath.to_face(eef(), before, new_axis, geometry, CONTROL_FREQ, leave_normal=normal, offset=offset)
+    base = before[:2] + [-2.0, 0.0] if far else None
+    path = ApproachPath.to_face(eef(), before, new_axis, geometry, CONTROL_FREQ, leave_normal=normal, offset=offset,
+                                base_xy=base)
+    heights = np.concatenate([goals for goals, _ in path.legs])[:, 2]
+    assert (heights.max() - heights.min() < 1e-3) == far  # round: every goal at the rod's pushing height
     np.testing.assert_allclose(path.end, pre_contact(before, new_axis, geometry, offset))
     np.testing.assert_allclose(path.end - pre_contact(before, new_axis, geometry),
                                offset * face_frame(before, new_axis, scene.box_size)[2], atol=1e-12)
@@ -62,6 +68,15 @@ def test_backoff_step_is_the_spacing_of_the_back_off_leg(backoff, speed):
     np.testing.assert_allclose(spacing, backoff_step(geometry, CONTROL_FREQ), rtol=1e-12)
     assert backoff_step(geometry, CONTROL_FREQ) <= speed / CONTROL_FREQ + 1e-15
     np.testing.assert_allclose(spacing.sum(), backoff)
+
+
+def test_the_scripts_help_gives_the_way_round():
+    from robosuite_push.cli import SWITCH_ROUND_HELP
+    from robosuite_push.control.approach import ApproachSettings
+    from robosuite_push.control.faces import FaceSwitching
+
+    assert FaceSwitching().go_round and SWITCH_ROUND_HELP.endswith("(on)")
+    assert f"more than {ApproachSettings().far_reach:g} m from the robot's base" in SWITCH_ROUND_HELP
 
 
 def _walk(path: ApproachPath, rod_at) -> list[np.ndarray]:
@@ -110,3 +125,36 @@ def test_a_stalled_way_down_moves_in_from_where_the_rod_is(short_by, moves_in):
     else:
         np.testing.assert_array_equal(last, rod[None])
     assert max(np.array(goals) @ normal) <= pre_contact(BOX, 2, GEOMETRY) @ normal + 1e-12
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.5, -2.0])
+@pytest.mark.parametrize("old, new", [(2, -2), (2, 1), (2, -1), (1, -1), (-1, 2)])
+def test_the_way_round_keeps_the_staging_distance_from_the_box(scene, yaw, old, new):
+    """Every goal of the way round stays at least the staging's distance from the box's
+    footprint (the rod's axis: its radius, the standoff and the gap): one corner to a
+    neighbouring face, two to the opposite one, on the side nearer the robot's base."""
+    from robosuite_push.demo.placement import box_clearance
+
+    box = box_at(scene, x=0.0, y=0.2, yaw=yaw)
+    geometry = PushGeometry(scene.box_size, scene.table_top_z)
+    _, leave, _ = face_frame(box, old, scene.box_size)
+    rod = pre_contact(box, old, geometry) - geometry.backoff * leave
+    base = np.array([-0.66, 0.0])  # PushBox's robot base, and one 2 m further, beyond far_reach of the box
+    path = ApproachPath.to_face(rod, box, new, geometry, CONTROL_FREQ, leave_normal=leave, base_xy=base + [-2.0, 0.0])
+    way = np.concatenate([goals for goals, _ in path.legs[1:-1]])  # after the back-off, before the move in
+    staging = path.legs[-2][0][-1]
+    need = box_clearance(staging[None, :2], box, scene.box_size)[0]
+    assert need == pytest.approx(ROD_RADIUS + geometry.standoff + 0.04, abs=1e-9)
+    assert box_clearance(way[:, :2], box, scene.box_size).min() >= need - 1e-9
+    if old == -new:  # back off, out, two corners, along the new face, in
+        assert len(path.legs) == 6
+        corners = np.array([goals[-1] for goals, _ in path.legs[2:4]])[:, :2]
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # box → world
+        local = (corners - box[:2]) @ rot
+        across = 1 - (abs(old) - 1)  # the box axis along the old and new faces
+        assert np.sign(local[0, across]) == np.sign(local[1, across])  # both on one side
+        other = box[:2] + (local * np.where(np.arange(2) == across, -1.0, 1.0)) @ rot.T  # the other side's
+        far = base + [-2.0, 0.0]
+        assert np.linalg.norm(corners - far, axis=1).max() < np.linalg.norm(other - far, axis=1).max()
+    else:
+        assert len(path.legs) == 5  # back off, out, the corner, along the new face, in

@@ -43,6 +43,16 @@ def test_the_place_gain_reaches_the_face_switch():
     assert JobSettings().imitation_config("mpc").face_switching.place_gain == FaceSwitching().place_gain
 
 
+def test_the_way_round_reaches_the_face_switch():
+    """``--no-switch-round`` takes every re-contact over the box, for every method (stop 40's way)."""
+    assert FaceSwitching().go_round
+    for method, steps in (("mpc", 1), ("paper", 3)):
+        switching = JobSettings(switch_round=False).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), go_round=False)
+        assert JobSettings(switch_round=True).imitation_config(method).face_switching == FaceSwitching.looking(steps)
+    assert JobSettings().imitation_config("mpc").face_switching.go_round
+
+
 @pytest.mark.parametrize("gain", [-0.1, 1.01, float("nan")])
 def test_a_place_gain_outside_0_1_is_refused(gain):
     with pytest.raises(InputError, match=r"--switch-place-gain: must be in \[0, 1\]"):

@@ -96,6 +96,14 @@ def test_a_result_from_before_the_contact_cost_is_caught(finished, tmp_path):
     assert stale_result(old, dataclasses.replace(SETTINGS, mpc_contact=0.0)) is None
 
 
+def test_a_result_from_before_the_way_round_is_caught(finished, tmp_path):
+    """Before stop 41 every re-contact went over the box and the record had no go_round: such
+    a result is ``--no-switch-round``'s, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("go_round"))
+    assert stale_result(old, SETTINGS) == "imitation.face_switching.go_round False there, True now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, switch_round=False)) is None
+
+
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
     """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
     path, _ = finished

@@ -2,7 +2,12 @@
 the first push, or from another face when the pusher changes face.
 
 The way is up to a safe height above the box, across, down behind the face and in to a few
-millimetres from it. Two forms:
+millimetres from it. Out beyond :attr:`ApproachSettings.far_reach` of the robot's base, a
+re-contact goes round the box at pushing height instead, at the staging's distance from its
+faces: held up at the safe height that far out, the arm's elbow locks straight on its joint
+limit (0.79 m out at 35° to the side), and a straight arm is one the operational-space
+controller cannot shorten again (README, "The re-contact goes round the box far out"). Two
+forms:
 
 - :class:`ApproachPath`, closed loop (what a run executes): each leg's goals move at a set
   speed, then the leg's end is held until the rod is within the leg's tolerance of it. The
@@ -52,6 +57,8 @@ class ApproachSettings:
             on regardless).
         stall_distance: metres; a leg whose hold runs out with the rod further than this from
             its end has stalled (:attr:`ApproachPath.stalls`).
+        far_reach: metres from the robot's base; a re-contact whose way over the box would
+            rise or come down further out goes round the box at pushing height.
     """
 
     gap: float = 0.04
@@ -62,6 +69,7 @@ class ApproachSettings:
     final_tolerance: float = 0.001
     max_hold: int = 40
     stall_distance: float = 0.02
+    far_reach: float = 0.75
 
 
 def _steps(distance: float, speed: float, control_freq: float) -> int:
@@ -141,13 +149,17 @@ class ApproachPath:
     @classmethod
     def to_face(cls, eef_pos: np.ndarray, box_pose: np.ndarray, push_axis: int, geometry: PushGeometry,
                 control_freq: float, settings: ApproachSettings = ApproachSettings(),
-                leave_normal: np.ndarray | None = None, offset: float = 0.0) -> "ApproachPath":
+                leave_normal: np.ndarray | None = None, offset: float = 0.0,
+                base_xy: np.ndarray | None = None) -> "ApproachPath":
         """The way from ``eef_pos`` (3,) to behind face ``push_axis`` (see
         :func:`~robosuite_push.control.ik.face_frame`) of the box at ``box_pose`` (7,), ``offset``
         metres along the face from its centre: back off the face being left (``leave_normal``,
         its inward normal (3,), if the rod is on one) by ``geometry.backoff``, up to the safe
         height, across, down ``settings.gap`` behind the place, in to
-        :func:`~robosuite_push.control.ik.pre_contact`. If the way down stalls, the move in goes
+        :func:`~robosuite_push.control.ik.pre_contact`. With ``base_xy`` (2,), the robot's base,
+        a way over the box that rises or comes down more than ``settings.far_reach`` from it
+        goes round the box at pushing height instead (out from the old face, round one corner
+        or two, along the new face to the staging point). If the way down stalls, the move in goes
         from where the rod is along the face's inward normal, to the place at the rod's own
         offset along the face, or nowhere if the rod is beside the face (within
         :data:`~robosuite_push.control.faces.EDGE_MARGIN` of its edges or beyond)."""
@@ -162,10 +174,19 @@ class ApproachPath:
         staging = place - s.gap * face_frame(box_pose, push_axis, geometry.box_size)[1]
         up = np.array([eef[0], eef[1], _safe_z(eef, geometry)])
         above = np.array([staging[0], staging[1], up[2]])
-        legs += [(_segment(eef, up, speed, control_freq), s.travel_tolerance),
-                 (_segment(up, above, speed, control_freq), s.travel_tolerance),
-                 (_segment(above, staging, s.descent_speed, control_freq), s.descent_tolerance),
-                 (_segment(staging, place, s.in_speed, control_freq), s.final_tolerance)]
+        far = base_xy is not None and leave_normal is not None and max(
+            np.linalg.norm(up[:2] - base_xy), np.linalg.norm(above[:2] - base_xy)) > s.far_reach
+        if far:
+            corners = _round(eef, box_pose, np.asarray(leave_normal, dtype=float), push_axis, staging, geometry,
+                             np.asarray(base_xy, dtype=float))
+            for a, b in zip([eef, *corners[:-1]], corners):
+                legs.append((_segment(a, b, s.descent_speed, control_freq), s.travel_tolerance))
+            legs.append((_segment(corners[-1], staging, s.descent_speed, control_freq), s.descent_tolerance))
+        else:
+            legs += [(_segment(eef, up, speed, control_freq), s.travel_tolerance),
+                     (_segment(up, above, speed, control_freq), s.travel_tolerance),
+                     (_segment(above, staging, s.descent_speed, control_freq), s.descent_tolerance)]
+        legs.append((_segment(staging, place, s.in_speed, control_freq), s.final_tolerance))
         centre, _, tangent = face_frame(box_pose, push_axis, geometry.box_size)
         half_width = 0.5 * float(geometry.box_size[2 - abs(push_axis)]) - EDGE_MARGIN
 
@@ -176,6 +197,42 @@ class ApproachPath:
             return _segment(rod, pre_contact(box_pose, push_axis, geometry, along), s.in_speed, control_freq)
 
         return cls(legs, s.max_hold, s.stall_distance, straight_in)
+
+
+def _round(eef: np.ndarray, box_pose: np.ndarray, leave_normal: np.ndarray, push_axis: int, staging: np.ndarray,
+           geometry: PushGeometry, base_xy: np.ndarray) -> list[np.ndarray]:
+    """Corners (3,) of the way round the box at the rod's height, from ``eef`` (backed off the
+    face whose inward normal is ``leave_normal``) to ``staging`` behind face ``push_axis``: out
+    to the staging's distance from the old face, round one corner (a neighbouring face) or two
+    (the opposite face, on the side whose corners are nearer the robot's base), at that
+    distance from the box's faces."""
+    yaw = 2.0 * np.arctan2(box_pose[6], box_pose[3])
+    rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # box → world
+    centre = np.asarray(box_pose[:2], dtype=float)
+    half = 0.5 * np.asarray(geometry.box_size[:2], dtype=float)
+    k_new = abs(push_axis) - 1
+    clear = half + abs((rot.T @ (staging[:2] - centre))[k_new]) - half[k_new]  # the staging's distance from its face
+
+    def side(normal_xy):  # the box axis (±1 on it) the rod is on, behind a face of inward normal normal_xy
+        local = rot.T @ normal_xy
+        k = int(np.argmax(np.abs(local)))
+        return -np.sign(local[k]) * np.eye(2)[k]
+
+    old = side(leave_normal[:2])
+    new = side(face_frame(box_pose, push_axis, geometry.box_size)[1][:2])
+    start = rot.T @ (eef[:2] - centre)
+    k_old = int(np.argmax(np.abs(old)))
+    out = start.copy()
+    out[k_old] = old[k_old] * max(abs(start[k_old]), clear[k_old])
+    if abs(old @ new) < 0.5:  # a neighbouring face: one corner
+        ways = [[clear * (old + new)]]
+    else:
+        perp = np.eye(2)[1 - k_old]
+        ways = [[clear * (old + t * perp), clear * (new + t * perp)] for t in (1.0, -1.0)]
+    world = [[centre + rot @ c for c in way] for way in ways]
+    best = min(world, key=lambda way: max(np.linalg.norm(c - base_xy) for c in way))
+    z = float(staging[2])  # pushing height
+    return [np.array([*(centre + rot @ out), z])] + [np.array([*c, z]) for c in best]
 
 
 def approach_waypoints(

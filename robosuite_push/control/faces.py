@@ -59,6 +59,10 @@ class FaceSwitching:
         place_gain: the fraction of the quasi-static model's contact offset the rod lands at
             (0: the face's centre, as until stop 37; README, "the rod re-contacts where the path
             wants the push").
+        go_round: a re-contact that would pass over the box out beyond
+            :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
+            base goes round it at pushing height instead (off until stop 41: up there the arm's
+            elbow locks straight, README "The re-contact goes round the box far out").
     """
 
     lookahead: int = 1
@@ -66,6 +70,7 @@ class FaceSwitching:
     keep_angle: float = np.deg2rad(47.0)
     place_ahead: int = 5
     place_gain: float = 0.7
+    go_round: bool = True
 
     @classmethod
     def looking(cls, steps: int) -> FaceSwitching:
