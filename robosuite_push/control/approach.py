@@ -37,6 +37,7 @@ import numpy as np
 
 from robosuite_push.control.faces import EDGE_MARGIN
 from robosuite_push.control.ik import PushGeometry, face_frame, pre_contact
+from robosuite_push.control.ride import planar
 from robosuite_push.env.pusher import TIP_TO_SITE
 
 
@@ -206,22 +207,17 @@ def _round(eef: np.ndarray, box_pose: np.ndarray, leave_normal: np.ndarray, push
     to the staging's distance from the old face, round one corner (a neighbouring face) or two
     (the opposite face, on the side whose corners are nearer the robot's base), at that
     distance from the box's faces."""
-    yaw = 2.0 * np.arctan2(box_pose[6], box_pose[3])
+    yaw = planar(box_pose)[2]
     rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])  # box → world
     centre = np.asarray(box_pose[:2], dtype=float)
     half = 0.5 * np.asarray(geometry.box_size[:2], dtype=float)
     k_new = abs(push_axis) - 1
     clear = half + abs((rot.T @ (staging[:2] - centre))[k_new]) - half[k_new]  # the staging's distance from its face
-
-    def side(normal_xy):  # the box axis (±1 on it) the rod is on, behind a face of inward normal normal_xy
-        local = rot.T @ normal_xy
-        k = int(np.argmax(np.abs(local)))
-        return -np.sign(local[k]) * np.eye(2)[k]
-
-    old = side(leave_normal[:2])
-    new = side(face_frame(box_pose, push_axis, geometry.box_size)[1][:2])
+    inward = rot.T @ leave_normal[:2]  # the old face's inward normal, box frame
+    k_old = int(np.argmax(np.abs(inward)))
+    old = -np.sign(inward[k_old]) * np.eye(2)[k_old]  # the side of the box the rod is on (±1 on one axis)
+    new = -np.sign(push_axis) * np.eye(2)[k_new]  # the side it goes to
     start = rot.T @ (eef[:2] - centre)
-    k_old = int(np.argmax(np.abs(old)))
     out = start.copy()
     out[k_old] = old[k_old] * max(abs(start[k_old]), clear[k_old])
     if abs(old @ new) < 0.5:  # a neighbouring face: one corner
