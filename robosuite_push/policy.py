@@ -38,7 +38,7 @@ from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath, backoff_step
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
-from robosuite_push.control.rest import RestGate, rest_ahead
+from robosuite_push.control.rest import RestGate, path_rests, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
@@ -339,8 +339,7 @@ class VideoImitationPolicy:
         env, switching = self._env, self.config.face_switching
         box_pose = env.box_pose
         if switching is not None:
-            ahead = self.target_poses[min(i + switching.lookahead, self.steps), :2]
-            face = choose_face(box_pose, ahead, self.push_axis, switching)
+            face = self._choose_face(i, box_pose)
             if face != self.push_axis:
                 yield from self._recontact(i, box_pose, face)
                 self.push_axis, box_pose = face, env.box_pose
@@ -410,13 +409,20 @@ class VideoImitationPolicy:
         ``i`` (metres), or ``None`` if it is expected to stay: it leaves when the face-switching
         rule, deciding push ``i + 1`` with the box on target ``i + 1``, changes face — the path
         turns away from the face (a corner), or runs along it (a side correction's face)."""
-        rule, targets = self.config.face_switching, self.target_poses
-        if rule is None:
+        if self.config.face_switching is None:
             return None
-        after, ahead = targets[min(i + 1, self.steps)], targets[min(i + 1 + rule.lookahead, self.steps), :2]
-        if choose_face(after, ahead, self.push_axis, rule) == self.push_axis:
+        if self._choose_face(min(i + 1, self.steps), self.target_poses[min(i + 1, self.steps)]) == self.push_axis:
             return None
         return backoff_step(self._geometry, CONTROL_FREQ)
+
+    def _choose_face(self, i: int, box_pose: np.ndarray) -> int:
+        """The face-switching rule's face for push ``i`` with the box at ``box_pose`` (7,):
+        :func:`~robosuite_push.control.faces.choose_face` on the path ``lookahead`` steps on,
+        told whether the path rests until then (by the rest gate's thresholds)."""
+        rule, targets = self.config.face_switching, self.target_poses
+        window = targets[i: i + rule.lookahead + 1]
+        return choose_face(box_pose, window[-1, :2], self.push_axis, rule,
+                           resting=path_rests(window, self.config.rest_gate or RestGate()))
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

@@ -185,6 +185,7 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 #: value the code had before it: a stored configuration without the field was made with that.
 ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
                                             ("imitation", "face_switching", "go_round"): False,
+                                            ("imitation", "face_switching", "at_rest"): True,
                                             ("method", "plan_backoff"): False, ("method", "w_contact"): 0.0}
 
 

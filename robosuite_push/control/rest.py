@@ -61,9 +61,21 @@ def rest_ahead(targets: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal
     window = targets[: gate.lookahead + 2]
     if len(window) < 2 or not _nothing_to_push(targets[0], box_pose, gate, normal):
         return 0
-    turns = np.abs(wrap(np.diff(planar(window)[:, 2])))
-    still = (np.linalg.norm(np.diff(window[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
+    still = still_steps(window, gate)
     return int(np.argmin(still)) if not still.all() else len(still)
+
+
+def still_steps(targets: np.ndarray, gate: RestGate) -> np.ndarray:
+    """(L − 1,) bool: whether each step of the targets (L, 7) rests, moving less than
+    ``gate.max_step`` and turning less than ``gate.max_turn``."""
+    turns = np.abs(wrap(np.diff(planar(targets)[:, 2])))
+    return (np.linalg.norm(np.diff(targets[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
+
+
+def path_rests(targets: np.ndarray, gate: RestGate) -> bool:
+    """Whether the targets (L, 7) stay put from the first to the last, every step of them
+    still (:func:`still_steps`; a single target rests)."""
+    return bool(still_steps(targets, gate).all())
 
 
 def _nothing_to_push(target: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
