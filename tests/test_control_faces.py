@@ -52,6 +52,17 @@ def test_a_box_on_its_target_keeps_its_face(scene):
     assert choose_face(pose, pose[:2] + 1.1 * RULE.min_distance * heading(180.0), 1, RULE) == -1
 
 
+def test_a_resting_path_keeps_the_face_whatever_the_error(scene):
+    """At a rest the box 3 mm past its target wants the opposite face: the switch waits for the
+    path to move (``at_rest`` off, the default); with it on, as until stop 42, it goes."""
+    pose = box_at(scene, x=0.0, y=0.0)
+    overshoot = pose[:2] + 0.003 * heading(180.0)
+    assert not RULE.at_rest
+    assert choose_face(pose, overshoot, 1, RULE, resting=True) == 1
+    assert choose_face(pose, overshoot, 1, RULE, resting=False) == -1
+    assert choose_face(pose, overshoot, 1, FaceSwitching(at_rest=True), resting=True) == -1
+
+
 @pytest.mark.parametrize("kwargs", [{"lookahead": 0}, {"min_distance": -0.01}, {"keep_angle": np.deg2rad(40)},
                                     {"min_distance": float("nan")}, {"place_ahead": 0}, {"place_gain": -0.1},
                                     {"place_gain": 1.5}, {"place_gain": float("nan")}])
@@ -148,3 +159,9 @@ def test_the_scripts_help_gives_the_default_place_gain():
     from robosuite_push.cli import PLACE_GAIN_HELP
 
     assert f"({RULE.place_gain:g};" in PLACE_GAIN_HELP
+
+
+def test_the_scripts_help_gives_the_default_switch_at_rest():
+    from robosuite_push.cli import SWITCH_AT_REST_HELP
+
+    assert not RULE.at_rest and SWITCH_AT_REST_HELP.endswith("(off)")
