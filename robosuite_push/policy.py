@@ -38,7 +38,7 @@ from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath, backoff_step
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
-from robosuite_push.control.rest import RestGate, path_rests, rest_ahead
+from robosuite_push.control.rest import RestGate, final_rest, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
@@ -190,6 +190,7 @@ class VideoImitationPolicy:
         self._geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
         self.start_axis = config.push_axis or dominant_push_axis(self.target_poses)
         self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
+        self._final_rest = final_rest(self.target_poses, config.rest_gate or RestGate())  # the path's end
 
         def search_env():
             # the nominal world, colliding only what a push touches (PushBox)
@@ -418,11 +419,10 @@ class VideoImitationPolicy:
     def _choose_face(self, i: int, box_pose: np.ndarray) -> int:
         """The face-switching rule's face for push ``i`` with the box at ``box_pose`` (7,):
         :func:`~robosuite_push.control.faces.choose_face` on the path ``lookahead`` steps on,
-        told whether the path rests until then (by the rest gate's thresholds)."""
-        rule, targets = self.config.face_switching, self.target_poses
-        window = targets[i: i + rule.lookahead + 1]
-        return choose_face(box_pose, window[-1, :2], self.push_axis, rule,
-                           resting=path_rests(window, self.config.rest_gate or RestGate()))
+        told whether the path has come to its final rest."""
+        rule = self.config.face_switching
+        ahead = self.target_poses[min(i + rule.lookahead, self.steps), :2]
+        return choose_face(box_pose, ahead, self.push_axis, rule, ended=i >= self._final_rest)
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

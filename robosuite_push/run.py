@@ -93,8 +93,9 @@ class JobSettings:
             until stop 37).
         switch_round: whether a re-contact far out goes round the box at pushing height (``None``:
             on, :attr:`~robosuite_push.control.faces.FaceSwitching.go_round`; off until stop 41).
-        switch_at_rest: whether the face may change while the path rests (``None``: no,
-            :attr:`~robosuite_push.control.faces.FaceSwitching.at_rest`; yes until stop 42).
+        switch_at_end: whether the face may change once the path has come to its final rest
+            (``None``: no, :attr:`~robosuite_push.control.faces.FaceSwitching.at_end`; yes until
+            stop 42).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -120,7 +121,7 @@ class JobSettings:
     switch_keep_angle: float | None = None
     switch_place_gain: float | None = None
     switch_round: bool | None = None
-    switch_at_rest: bool | None = None
+    switch_at_end: bool | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -167,8 +168,8 @@ class JobSettings:
             switching = dataclasses.replace(switching, place_gain=self.switch_place_gain)
         if self.switch_round is not None:
             switching = dataclasses.replace(switching, go_round=self.switch_round)
-        if self.switch_at_rest is not None:
-            switching = dataclasses.replace(switching, at_rest=self.switch_at_rest)
+        if self.switch_at_end is not None:
+            switching = dataclasses.replace(switching, at_end=self.switch_at_end)
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
@@ -190,7 +191,7 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 #: value the code had before it: a stored configuration without the field was made with that.
 ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
                                             ("imitation", "face_switching", "go_round"): False,
-                                            ("imitation", "face_switching", "at_rest"): True,
+                                            ("imitation", "face_switching", "at_end"): True,
                                             ("method", "plan_backoff"): False, ("method", "w_contact"): 0.0}
 
 

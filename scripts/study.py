@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from robosuite_push.cli import (  # noqa: E402
     KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
-    SWITCH_AT_REST_HELP,
+    SWITCH_AT_END_HELP,
     SWITCH_ROUND_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
@@ -88,8 +88,8 @@ def main() -> int:
                         help=PLACE_GAIN_HELP)
     parser.add_argument("--switch-round", action=argparse.BooleanOptionalAction, default=None,
                         help=SWITCH_ROUND_HELP)
-    parser.add_argument("--switch-at-rest", action=argparse.BooleanOptionalAction, default=None,
-                        help=SWITCH_AT_REST_HELP)
+    parser.add_argument("--switch-at-end", action=argparse.BooleanOptionalAction, default=None,
+                        help=SWITCH_AT_END_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
     parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -156,7 +156,7 @@ def main() -> int:
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                         switch_place_gain=args.switch_place_gain, switch_round=args.switch_round,
-                        switch_at_rest=args.switch_at_rest,
+                        switch_at_end=args.switch_at_end,
                         pusher_friction=args.pusher_friction,
                         mpc_horizon=args.mpc_horizon if planned else None,
                         mpc_decay=args.mpc_decay if planned else None,
@@ -167,7 +167,7 @@ def main() -> int:
                     tag += "" if settings.switch_keep_angle is None else f"_ka{settings.switch_keep_angle:g}"
                     tag += "" if settings.switch_place_gain is None else f"_pg{settings.switch_place_gain:g}"
                     tag += "" if settings.switch_round is None else f"_sr{int(settings.switch_round)}"
-                    tag += "" if settings.switch_at_rest is None else f"_ar{int(settings.switch_at_rest)}"
+                    tag += "" if settings.switch_at_end is None else f"_ae{int(settings.switch_at_end)}"
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
                     tag += "" if settings.mpc_decay is None else f"_md{settings.mpc_decay:g}"
                     tag += "" if settings.mpc_backoff is None else f"_mb{int(settings.mpc_backoff)}"

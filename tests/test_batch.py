@@ -110,12 +110,12 @@ def test_read_jobs_takes_the_way_round(tiny_demo, tmp_path):
     assert first.imitation_config("mpc").face_switching.go_round is False
 
 
-def test_read_jobs_takes_the_switch_at_rest(tiny_demo, tmp_path):
+def test_read_jobs_takes_the_switch_at_end(tiny_demo, tmp_path):
     path = tmp_path / "jobs.json"
-    path.write_text(json.dumps([{"demo": str(tiny_demo), "switch_at_rest": True}, {"demo": str(tiny_demo), "out": "b"}]))
+    path.write_text(json.dumps([{"demo": str(tiny_demo), "switch_at_end": True}, {"demo": str(tiny_demo), "out": "b"}]))
     first, second = (job.settings for job in read_jobs(path))
-    assert first.switch_at_rest is True and second.switch_at_rest is None
-    assert first.imitation_config("mpc").face_switching.at_rest is True
+    assert first.switch_at_end is True and second.switch_at_end is None
+    assert first.imitation_config("mpc").face_switching.at_end is True
 
 
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
@@ -146,7 +146,7 @@ def test_read_jobs_yaml(tiny_demo, tmp_path):
     ('[{"demo": "DEMO", "pusher_friction": "low"}]', "job 1: pusher_friction must be float"),
     ('[{"demo": "DEMO", "mpc_backoff": "no"}]', "job 1: mpc_backoff must be bool"),
     ('[{"demo": "DEMO", "switch_round": "yes"}]', "job 1: switch_round must be bool"),
-    ('[{"demo": "DEMO", "switch_at_rest": 0}]', "job 1: switch_at_rest must be bool"),
+    ('[{"demo": "DEMO", "switch_at_end": 0}]', "job 1: switch_at_end must be bool"),
     ('[{"demo": "DEMO", "method": "nope"}]', "job 1: --method: unknown method"),
     ('[{"demo": "DEMO", "seed": [0, 1], "out": "x"}]', "'out' must be one folder"),
     ('[{"demo": "DEMO", "out": "../x"}]', "must be a relative folder"),

@@ -53,14 +53,14 @@ def test_the_way_round_reaches_the_face_switch():
     assert JobSettings().imitation_config("mpc").face_switching.go_round
 
 
-def test_the_switch_at_rest_reaches_the_face_switch():
-    """``--switch-at-rest`` lets the face change while the path rests, for every method (stop 41's way)."""
-    assert not FaceSwitching().at_rest
+def test_the_switch_at_end_reaches_the_face_switch():
+    """``--switch-at-end`` lets the face change once the path has come to its final rest, for every method (stop 41's way)."""
+    assert not FaceSwitching().at_end
     for method, steps in (("mpc", 1), ("paper", 3)):
-        switching = JobSettings(switch_at_rest=True).imitation_config(method).face_switching
-        assert switching == dataclasses.replace(FaceSwitching.looking(steps), at_rest=True)
-        assert JobSettings(switch_at_rest=False).imitation_config(method).face_switching == FaceSwitching.looking(steps)
-    assert not JobSettings().imitation_config("mpc").face_switching.at_rest
+        switching = JobSettings(switch_at_end=True).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), at_end=True)
+        assert JobSettings(switch_at_end=False).imitation_config(method).face_switching == FaceSwitching.looking(steps)
+    assert not JobSettings().imitation_config("mpc").face_switching.at_end
 
 
 @pytest.mark.parametrize("gain", [-0.1, 1.01, float("nan")])

@@ -105,11 +105,11 @@ def test_a_result_from_before_the_way_round_is_caught(finished, tmp_path):
 
 
 def test_a_result_from_before_the_rest_keeps_the_face_is_caught(finished, tmp_path):
-    """Until stop 42 the face could change while the path rested and the record had no at_rest:
-    such a result is ``--switch-at-rest``'s, not today's."""
-    old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("at_rest"))
-    assert stale_result(old, SETTINGS) == "imitation.face_switching.at_rest True there, False now"
-    assert stale_result(old, dataclasses.replace(SETTINGS, switch_at_rest=True)) is None
+    """Until stop 42 the face could change at the path's final rest and the record had no at_end:
+    such a result is ``--switch-at-end``'s, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("at_end"))
+    assert stale_result(old, SETTINGS) == "imitation.face_switching.at_end True there, False now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, switch_at_end=True)) is None
 
 
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):

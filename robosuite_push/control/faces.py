@@ -63,11 +63,11 @@ class FaceSwitching:
             :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
             base goes round it at pushing height instead (off until stop 41: up there the arm's
             elbow locks straight, README "The re-contact goes round the box far out").
-        at_rest: the face may change while the path rests through the look-ahead
-            (:func:`choose_face`'s ``resting``). Off: the face is kept there whatever the box's
-            error, since a re-contact at a rest only chases the box's last millimetres, at the
-            end of a push as far out as the arm reaches (on until stop 42; README "No face
-            switch while the path rests").
+        at_end: the face may change once the path has come to its final rest
+            (:func:`choose_face`'s ``ended``). Off: the face is kept from there on whatever the
+            box's error. A re-contact there only chases the box's last millimetres, with no
+            path left to serve, and a push ends where the arm reaches furthest (on until
+            stop 42; README "No face switch after the path's end").
     """
 
     lookahead: int = 1
@@ -76,7 +76,7 @@ class FaceSwitching:
     place_ahead: int = 5
     place_gain: float = 0.7
     go_round: bool = True
-    at_rest: bool = False
+    at_end: bool = False
 
     @classmethod
     def looking(cls, steps: int) -> FaceSwitching:
@@ -100,7 +100,7 @@ def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:
 
 
 def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config: FaceSwitching,
-                resting: bool = False) -> int:
+                ended: bool = False) -> int:
     """The face to push from now: ``current`` unless the wanted motion leaves its cone.
 
     Args:
@@ -109,9 +109,9 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
             world frame, metres.
         current: the face pushed now (a value of :data:`PUSH_AXES`).
         config: the switching rule.
-        resting: the path rests from now to ``goal_xy``
-            (:func:`robosuite_push.control.rest.path_rests`); the face is then kept unless
-            ``config.at_rest``.
+        ended: the path has come to its final rest
+            (:func:`robosuite_push.control.rest.final_rest`); the face is then kept unless
+            ``config.at_end``.
 
     Returns:
         the face (a value of :data:`PUSH_AXES`) whose push axis is closest to the wanted motion
@@ -119,7 +119,7 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
     """
     wanted = np.asarray(goal_xy, dtype=float) - box_pose[:2]
     distance = float(np.linalg.norm(wanted))
-    if distance < config.min_distance or (resting and not config.at_rest):
+    if distance < config.min_distance or (ended and not config.at_end):
         return current
     cosines = push_axis_directions(box_pose) @ (wanted / distance)
     if cosines[PUSH_AXES.index(current)] >= np.cos(config.keep_angle):

@@ -72,10 +72,11 @@ def still_steps(targets: np.ndarray, gate: RestGate) -> np.ndarray:
     return (np.linalg.norm(np.diff(targets[:, :2], axis=0), axis=1) < gate.max_step) & (turns < gate.max_turn)
 
 
-def path_rests(targets: np.ndarray, gate: RestGate) -> bool:
-    """Whether the targets (L, 7) stay put from the first to the last, every step of them
-    still (:func:`still_steps`; a single target rests)."""
-    return bool(still_steps(targets, gate).all())
+def final_rest(targets: np.ndarray, gate: RestGate) -> int:
+    """The index of the target (T, 7) from which the path stays put to its end, every step on
+    still (:func:`still_steps`): 0 if it never moves, ``T − 1`` if its last step moves."""
+    moving = np.flatnonzero(~still_steps(targets, gate))
+    return int(moving[-1]) + 1 if len(moving) else 0
 
 
 def _nothing_to_push(target: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
