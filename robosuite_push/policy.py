@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from robosuite_push.config import GapConfig, SceneConfig
-from robosuite_push.control.approach import ApproachPath, backoff_step
+from robosuite_push.control.approach import ApproachPath, ApproachSettings, backoff_step, staging_point
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
 from robosuite_push.control.rest import RestGate, final_rest, rest_ahead
@@ -418,11 +418,15 @@ class VideoImitationPolicy:
 
     def _choose_face(self, i: int, box_pose: np.ndarray) -> int:
         """The face-switching rule's face for push ``i`` with the box at ``box_pose`` (7,):
-        :func:`~robosuite_push.control.faces.choose_face` on the path ``lookahead`` steps on,
-        told whether the path has come to its final rest."""
+        :func:`~robosuite_push.control.faces.choose_face` on the path ``lookahead`` steps on;
+        from the path's final rest on, the pushed face instead of one whose staging point is
+        out beyond ``far_reach`` of the robot's base (unless the rule's ``at_end``)."""
         rule = self.config.face_switching
-        ahead = self.target_poses[min(i + rule.lookahead, self.steps), :2]
-        return choose_face(box_pose, ahead, self.push_axis, rule, ended=i >= self._final_rest)
+        face = choose_face(box_pose, self.target_poses[min(i + rule.lookahead, self.steps), :2], self.push_axis, rule)
+        if face == self.push_axis or rule.at_end or i < self._final_rest:
+            return face
+        staging = staging_point(box_pose, face, self._geometry)
+        return face if np.linalg.norm(staging[:2] - self._base_xy) <= ApproachSettings().far_reach else self.push_axis
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

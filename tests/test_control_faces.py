@@ -52,18 +52,6 @@ def test_a_box_on_its_target_keeps_its_face(scene):
     assert choose_face(pose, pose[:2] + 1.1 * RULE.min_distance * heading(180.0), 1, RULE) == -1
 
 
-def test_the_path_s_end_keeps_the_face_whatever_the_error(scene):
-    """At the path's final rest the box 3 mm past its target wants the opposite face: the face
-    is kept (``at_end`` off, the default); before the end, or with it on as until stop 42, the
-    rod changes face."""
-    pose = box_at(scene, x=0.0, y=0.0)
-    overshoot = pose[:2] + 0.003 * heading(180.0)
-    assert not RULE.at_end
-    assert choose_face(pose, overshoot, 1, RULE, ended=True) == 1
-    assert choose_face(pose, overshoot, 1, RULE, ended=False) == -1
-    assert choose_face(pose, overshoot, 1, FaceSwitching(at_end=True), ended=True) == -1
-
-
 @pytest.mark.parametrize("kwargs", [{"lookahead": 0}, {"min_distance": -0.01}, {"keep_angle": np.deg2rad(40)},
                                     {"min_distance": float("nan")}, {"place_ahead": 0}, {"place_gain": -0.1},
                                     {"place_gain": 1.5}, {"place_gain": float("nan")}])
@@ -164,5 +152,7 @@ def test_the_scripts_help_gives_the_default_place_gain():
 
 def test_the_scripts_help_gives_the_default_switch_at_end():
     from robosuite_push.cli import SWITCH_AT_END_HELP
+    from robosuite_push.control.approach import ApproachSettings
 
     assert not RULE.at_end and SWITCH_AT_END_HELP.endswith("(off)")
+    assert f"more than {ApproachSettings().far_reach:g} m from the robot's base" in SWITCH_AT_END_HELP

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robosuite_push.control.rest import RestGate, final_rest, rest_ahead, target_rests
-from robosuite_push.control.faces import FaceSwitching, dominant_push_axis
+from robosuite_push.control.faces import dominant_push_axis
 from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo
 from robosuite_push.demo.placement import moved_start
@@ -122,28 +122,3 @@ def test_a_box_no_push_can_bring_nearer_is_left_alone(along, beside, held):
         assert result.held.all() and moved <= 0.05e-3, (result.held, moved)
     else:
         assert not result.held[:3].any() and moved > 1e-3, (result.held, moved)
-
-
-@pytest.mark.parametrize("part, at_end, kept", [("end", False, True), ("end", True, False), ("start", False, False)],
-                         ids=["end-kept", "end-switched", "start-switched"])
-def test_a_box_past_its_target_at_the_path_s_end_keeps_its_face(part, at_end, kept):
-    """``arc90_r02``'s first second at rest, the box started 4 mm past its target and the face
-    switch on: the opposite face's push would bring it back. Cut there, the rest is the path's
-    end: the face is kept and the rod waits, the box untouched (``at_end`` off, the default);
-    with it on, as until stop 42, the rod goes round to the opposite face. Followed by the
-    path's first moving steps, the rest is not the end, and the rod goes round at once."""
-    demo = read_demo(ROOT / "demos" / "human" / "arc90_r02.hdf5")
-    first = _first_moving(demo.target_poses)
-    targets = demo.target_poses[: first - 4 if part == "end" else first + 6]
-    axis = dominant_push_axis(targets)
-    _, normal, _ = face_frame(targets[0], axis, demo.env_info["scene"]["box_size"])
-    demo = moved_start(demo, *(4.0 * normal[:2]), 0.0)
-    config = ImitationConfig(seed=2, face_switching=FaceSwitching(at_end=at_end))
-    result = imitate(demo.env_info, targets, make_method("paper", 10, 1e-5), config, progress=False)
-    start = np.asarray(demo.env_info["box_init_pose"][:2])
-    moved = float(np.linalg.norm(result.achieved[1:, :2] - start, axis=1).max())
-    if kept:
-        assert (result.push_axes == axis).all() and result.metrics["face_switches"] == 0
-        assert result.held.all() and moved <= 0.05e-3, (result.held, moved)
-    else:
-        assert result.push_axes[0] == -axis and result.metrics["face_switches"] >= 1

@@ -11,7 +11,8 @@ import re
 import numpy as np
 import pytest
 
-from robosuite_push.control.approach import backoff_step
+from robosuite_push.control.approach import ApproachSettings, backoff_step, staging_point
+from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import make_env
@@ -74,6 +75,33 @@ def test_the_rod_is_expected_to_leave_the_face_where_the_path_turns_away_from_it
             assert {policy._leave_step(i) for i in leaving} == {backoff_step(policy._geometry, 20.0)}
         policy.config = dataclasses.replace(policy.config, face_switching=None)
         assert all(policy._leave_step(i) is None for i in range(policy.steps))
+    finally:
+        policy.close()
+
+
+def test_at_the_path_s_end_the_face_changes_only_within_reach():
+    """``arc90_r02`` ends at rest. There a box 4 mm past its target wants the opposite face: the
+    rod goes there while that face's staging point is within ``far_reach`` of the robot's base,
+    as on the way; with the base moved out of reach it keeps its face, and the rule's ``at_end``
+    (stop 41's rule) or a step before the final rest changes face anyway."""
+    policy = VideoImitationPolicy.from_settings(ROOT / "demos" / "human" / "arc90_r02.hdf5")
+    try:
+        last, end = policy.steps - 1, policy._final_rest
+        assert end < last
+        target = policy.target_poses[-1]
+        policy.push_axis = face = 1
+        box = target.copy()
+        box[:2] += 0.004 * face_frame(target, face, policy._box_size)[1][:2]  # past it along the push
+        reach = np.linalg.norm(staging_point(box, -face, policy._geometry)[:2] - policy._base_xy)
+        assert reach <= ApproachSettings().far_reach
+        assert policy._choose_face(last, box) == -face
+        direction = (box[:2] - policy._base_xy) / np.linalg.norm(box[:2] - policy._base_xy)
+        policy._base_xy = policy._base_xy - 0.4 * direction  # the robot 0.4 m further off
+        assert policy._choose_face(last, box) == face
+        assert policy._choose_face(end - 1, box) == -face
+        policy.config = dataclasses.replace(policy.config, face_switching=dataclasses.replace(
+            policy.config.face_switching, at_end=True))
+        assert policy._choose_face(last, box) == -face
     finally:
         policy.close()
 

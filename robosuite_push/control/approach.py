@@ -92,6 +92,15 @@ def backoff_step(geometry: PushGeometry, control_freq: float) -> float:
     return geometry.backoff / _steps(geometry.backoff, geometry.approach_speed, control_freq)
 
 
+def staging_point(box_pose: np.ndarray, push_axis: int, geometry: PushGeometry,
+                  settings: ApproachSettings = ApproachSettings(), offset: float = 0.0) -> np.ndarray:
+    """(3,) where an approach to face ``push_axis`` of the box at ``box_pose`` (7,) comes down
+    to pushing height, world frame, metres: ``settings.gap`` behind the
+    :func:`~robosuite_push.control.ik.pre_contact` place ``offset`` metres along the face."""
+    normal = face_frame(box_pose, push_axis, geometry.box_size)[1]
+    return pre_contact(box_pose, push_axis, geometry, offset) - settings.gap * normal
+
+
 def _safe_z(eef_pos: np.ndarray, geometry: PushGeometry) -> float:
     """Height of the end-effector site for moving above the box (never below where it is), m."""
     return max(geometry.table_z + float(geometry.box_size[2]) + geometry.safe_height + TIP_TO_SITE, float(eef_pos[2]))
@@ -172,7 +181,7 @@ class ApproachPath:
             legs.append((_segment(eef, away, speed, control_freq), s.travel_tolerance))
             eef = away
         place = pre_contact(box_pose, push_axis, geometry, offset)
-        staging = place - s.gap * face_frame(box_pose, push_axis, geometry.box_size)[1]
+        staging = staging_point(box_pose, push_axis, geometry, s, offset)
         up = np.array([eef[0], eef[1], _safe_z(eef, geometry)])
         above = np.array([staging[0], staging[1], up[2]])
         far = base_xy is not None and leave_normal is not None and max(

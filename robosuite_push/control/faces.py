@@ -63,11 +63,12 @@ class FaceSwitching:
             :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
             base goes round it at pushing height instead (off until stop 41: up there the arm's
             elbow locks straight, README "The re-contact goes round the box far out").
-        at_end: the face may change once the path has come to its final rest
-            (:func:`choose_face`'s ``ended``). Off: the face is kept from there on whatever the
-            box's error. A re-contact there only chases the box's last millimetres, with no
-            path left to serve, and a push ends where the arm reaches furthest (on until
-            stop 42; README "No face switch after the path's end").
+        at_end: once the path has come to its final rest, the face may change to any face, as
+            on the way. Off: there it changes only to a face whose staging point is within
+            :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
+            base, else it is kept: a re-contact at the end only chases the box's last
+            millimetres, and far out the arm cannot make it safely (on until stop 42; README
+            "No far re-contact after the path's end").
     """
 
     lookahead: int = 1
@@ -99,8 +100,7 @@ def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:
     return np.array([push_direction(box_pose, axis)[:2] for axis in PUSH_AXES])
 
 
-def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config: FaceSwitching,
-                ended: bool = False) -> int:
+def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config: FaceSwitching) -> int:
     """The face to push from now: ``current`` unless the wanted motion leaves its cone.
 
     Args:
@@ -109,9 +109,6 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
             world frame, metres.
         current: the face pushed now (a value of :data:`PUSH_AXES`).
         config: the switching rule.
-        ended: the path has come to its final rest
-            (:func:`robosuite_push.control.rest.final_rest`); the face is then kept unless
-            ``config.at_end``.
 
     Returns:
         the face (a value of :data:`PUSH_AXES`) whose push axis is closest to the wanted motion
@@ -119,7 +116,7 @@ def choose_face(box_pose: np.ndarray, goal_xy: np.ndarray, current: int, config:
     """
     wanted = np.asarray(goal_xy, dtype=float) - box_pose[:2]
     distance = float(np.linalg.norm(wanted))
-    if distance < config.min_distance or (ended and not config.at_end):
+    if distance < config.min_distance:
         return current
     cosines = push_axis_directions(box_pose) @ (wanted / distance)
     if cosines[PUSH_AXES.index(current)] >= np.cos(config.keep_angle):
