@@ -93,9 +93,10 @@ class JobSettings:
             until stop 37).
         switch_round: whether a re-contact far out goes round the box at pushing height (``None``:
             on, :attr:`~robosuite_push.control.faces.FaceSwitching.go_round`; off until stop 41).
-        switch_at_end: whether the face may change once the path has come to its final rest
-            (``None``: no, :attr:`~robosuite_push.control.faces.FaceSwitching.at_end`; yes until
-            stop 42).
+        switch_at_end: whether, once the path has come to its final rest, the face may change to
+            one far out too (``None``: no, only to a face whose staging point is within
+            ``ApproachSettings.far_reach`` of the robot's base,
+            :attr:`~robosuite_push.control.faces.FaceSwitching.at_end`; to any until stop 42).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).

@@ -54,7 +54,8 @@ def test_the_way_round_reaches_the_face_switch():
 
 
 def test_the_switch_at_end_reaches_the_face_switch():
-    """``--switch-at-end`` lets the face change once the path has come to its final rest, for every method (stop 41's way)."""
+    """``--switch-at-end`` lets the face change to any face, far out too, once the path has come to its final rest,
+    for every method (stop 41's way)."""
     assert not FaceSwitching().at_end
     for method, steps in (("mpc", 1), ("paper", 3)):
         switching = JobSettings(switch_at_end=True).imitation_config(method).face_switching

@@ -104,8 +104,8 @@ def test_a_result_from_before_the_way_round_is_caught(finished, tmp_path):
     assert stale_result(old, dataclasses.replace(SETTINGS, switch_round=False)) is None
 
 
-def test_a_result_from_before_the_rest_keeps_the_face_is_caught(finished, tmp_path):
-    """Until stop 42 the face could change at the path's final rest and the record had no at_end:
+def test_a_result_from_before_the_end_s_reach_rule_is_caught(finished, tmp_path):
+    """Until stop 42 the face could change to any face at the path's final rest and the record had no at_end:
     such a result is ``--switch-at-end``'s, not today's."""
     old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("at_end"))
     assert stale_result(old, SETTINGS) == "imitation.face_switching.at_end True there, False now"
