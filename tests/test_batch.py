@@ -102,20 +102,13 @@ def test_read_jobs_json(tiny_demo, tmp_path):
     assert last.demo == tiny_demo.resolve()  # relative to the job file's folder
 
 
-def test_read_jobs_takes_the_way_round(tiny_demo, tmp_path):
+@pytest.mark.parametrize("key, value, field", [("switch_round", False, "go_round"), ("switch_at_end", True, "at_end")])
+def test_read_jobs_takes_the_face_switch_s_options(tiny_demo, tmp_path, key, value, field):
     path = tmp_path / "jobs.json"
-    path.write_text(json.dumps([{"demo": str(tiny_demo), "switch_round": False}, {"demo": str(tiny_demo), "out": "b"}]))
+    path.write_text(json.dumps([{"demo": str(tiny_demo), key: value}, {"demo": str(tiny_demo), "out": "b"}]))
     first, second = (job.settings for job in read_jobs(path))
-    assert first.switch_round is False and second.switch_round is None
-    assert first.imitation_config("mpc").face_switching.go_round is False
-
-
-def test_read_jobs_takes_the_switch_at_end(tiny_demo, tmp_path):
-    path = tmp_path / "jobs.json"
-    path.write_text(json.dumps([{"demo": str(tiny_demo), "switch_at_end": True}, {"demo": str(tiny_demo), "out": "b"}]))
-    first, second = (job.settings for job in read_jobs(path))
-    assert first.switch_at_end is True and second.switch_at_end is None
-    assert first.imitation_config("mpc").face_switching.at_end is True
+    assert getattr(first, key) is value and getattr(second, key) is None
+    assert getattr(first.imitation_config("mpc").face_switching, field) is value
 
 
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
