@@ -38,7 +38,7 @@ from robosuite_push.config import GapConfig, SceneConfig
 from robosuite_push.control.approach import ApproachPath, ApproachSettings, backoff_step, staging_point
 from robosuite_push.control.faces import FaceSwitching, choose_face, dominant_push_axis, recontact_offset
 from robosuite_push.control.ik import Push, PushGeometry, face_frame, hold_action, pre_contact, push_action
-from robosuite_push.control.rest import RestGate, final_rest, rest_ahead
+from robosuite_push.control.rest import RestGate, final_approach, final_rest, rest_ahead
 from robosuite_push.env.cloning import StateCloningWrapper, take_snapshot
 from robosuite_push.env.execution import read_dynamics
 from robosuite_push.env.factory import CONTROL_FREQ, make_env, unwrap
@@ -190,7 +190,7 @@ class VideoImitationPolicy:
         self._geometry = PushGeometry(box_size=scene.box_size, table_z=scene.table_top_z)
         self.start_axis = config.push_axis or dominant_push_axis(self.target_poses)
         self._target_vel = target_velocities(self.target_poses, 1.0 / CONTROL_FREQ)
-        self._final_rest = final_rest(self.target_poses, config.rest_gate or RestGate())  # the path's end
+        self._end = self._path_end()
 
         def search_env():
             # the nominal world, colliding only what a push touches (PushBox)
@@ -419,14 +419,24 @@ class VideoImitationPolicy:
     def _choose_face(self, i: int, box_pose: np.ndarray) -> int:
         """The face-switching rule's face for push ``i`` with the box at ``box_pose`` (7,):
         :func:`~robosuite_push.control.faces.choose_face` on the path ``lookahead`` steps on;
-        from the path's final rest on, the pushed face instead of one whose staging point is
-        out beyond ``far_reach`` of the robot's base (unless the rule's ``at_end``)."""
+        from the path's end on (:meth:`_path_end`), the pushed face instead of one whose staging
+        point is out beyond ``far_reach`` of the robot's base (unless the rule's ``at_end``)."""
         rule = self.config.face_switching
         face = choose_face(box_pose, self.target_poses[min(i + rule.lookahead, self.steps), :2], self.push_axis, rule)
-        if face == self.push_axis or rule.at_end or i < self._final_rest:
+        if face == self.push_axis or rule.at_end or i < self._end:
             return face
         staging = staging_point(box_pose, face, self._geometry)
         return face if np.linalg.norm(staging[:2] - self._base_xy) <= ApproachSettings().far_reach else self.push_axis
+
+    def _path_end(self) -> int:
+        """The target index from which the face-switching rule keeps to faces within reach: the
+        path's final rest, or sooner where every target left lies within the rule's
+        ``end_radius`` of the last."""
+        end = final_rest(self.target_poses, self.config.rest_gate or RestGate())
+        rule = self.config.face_switching
+        if rule is not None and rule.end_radius > 0:
+            end = min(end, final_approach(self.target_poses, rule.end_radius))
+        return end
 
     def _rest_goal(self, targets: np.ndarray, box_pose: np.ndarray, centre: np.ndarray,
                    normal: np.ndarray) -> np.ndarray | None:

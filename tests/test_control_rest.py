@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robosuite_push.control.rest import RestGate, final_rest, rest_ahead, target_rests
+from robosuite_push.control.rest import RestGate, final_approach, final_rest, rest_ahead, target_rests
 from robosuite_push.control.faces import dominant_push_axis
 from robosuite_push.control.ik import face_frame
 from robosuite_push.demo.io import read_demo
@@ -52,6 +52,16 @@ def test_rest_needs_a_still_target_ahead_and_the_box_not_behind_it():
     assert rest_ahead(still, behind, gate, n) == 0
     assert final_rest(still, gate) == 0 and final_rest(moving, gate) == 4 and final_rest(turning, gate) == 2
     assert final_rest(moving[:5], gate) == 4  # its last step moves: no rest at the end
+
+
+def test_the_final_approach_is_where_the_rest_of_the_path_stays_near_its_end():
+    """A path slowing into its stop (steps of 8, 4, 2, 1, 0.5 mm, then at rest) is within 5 mm of
+    its last target from the step that leaves 3.5 mm to go; the rest comes later."""
+    steps = np.array([8.0, 4.0, 2.0, 1.0, 0.5, 0.0, 0.0]) * 1e-3
+    poses = _poses(np.column_stack([np.concatenate([[0.0], np.cumsum(steps)]), np.zeros(8)]), np.zeros(8))
+    assert final_approach(poses, 0.005) == 2 and final_rest(poses, RestGate()) == 5
+    assert final_approach(poses, 0.0) == 5 and final_approach(poses, 1.0) == 0
+    assert final_approach(poses[:2], 0.001) == 1  # only the last target is that near
 
 
 def _first_moving(poses: np.ndarray) -> int:

@@ -13,6 +13,7 @@ import pytest
 
 from robosuite_push.control.approach import ApproachSettings, backoff_step, staging_point
 from robosuite_push.control.ik import face_frame
+from robosuite_push.control.rest import RestGate, final_approach, final_rest
 from robosuite_push.demo.io import read_demo
 from robosuite_push.env.execution import make_execution_env
 from robosuite_push.env.factory import make_env
@@ -82,12 +83,13 @@ def test_the_rod_is_expected_to_leave_the_face_where_the_path_turns_away_from_it
 def test_at_the_path_s_end_the_face_changes_only_within_reach():
     """``arc90_r02`` ends at rest. There a box 4 mm past its target wants the opposite face: the
     rod goes there while that face's staging point is within ``far_reach`` of the robot's base,
-    as on the way; with the base moved out of reach it keeps its face, and the rule's ``at_end``
-    (stop 41's rule) or a step before the final rest changes face anyway."""
+    as on the way; with the base moved out of reach it keeps its face from the path's last
+    centimetre on (``end_radius``), before the final rest, and the rule's ``at_end`` (stop 41's
+    rule), a step before that centimetre, or an ``end_radius`` of 0 there changes face anyway."""
     policy = VideoImitationPolicy.from_settings(ROOT / "demos" / "human" / "arc90_r02.hdf5")
     try:
-        last, end = policy.steps - 1, policy._final_rest
-        assert end < last
+        last, end = policy.steps - 1, policy._end
+        assert end == final_approach(policy.target_poses, 0.01) < final_rest(policy.target_poses, RestGate()) < last
         target = policy.target_poses[-1]
         policy.push_axis = face = 1
         box = target.copy()
@@ -97,10 +99,13 @@ def test_at_the_path_s_end_the_face_changes_only_within_reach():
         assert policy._choose_face(last, box) == -face
         direction = (box[:2] - policy._base_xy) / np.linalg.norm(box[:2] - policy._base_xy)
         policy._base_xy = policy._base_xy - 0.4 * direction  # the robot 0.4 m further off
-        assert policy._choose_face(last, box) == face
+        assert policy._choose_face(last, box) == face and policy._choose_face(end, box) == face
         assert policy._choose_face(end - 1, box) == -face
-        policy.config = dataclasses.replace(policy.config, face_switching=dataclasses.replace(
-            policy.config.face_switching, at_end=True))
+        rule = policy.config.face_switching
+        policy.config = dataclasses.replace(policy.config, face_switching=dataclasses.replace(rule, end_radius=0.0))
+        policy._end = policy._path_end()
+        assert policy._choose_face(end, box) == -face and policy._choose_face(last, box) == face
+        policy.config = dataclasses.replace(policy.config, face_switching=dataclasses.replace(rule, at_end=True))
         assert policy._choose_face(last, box) == -face
     finally:
         policy.close()

@@ -63,12 +63,17 @@ class FaceSwitching:
             :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
             base goes round it at pushing height instead (off until stop 41: up there the arm's
             elbow locks straight, README "The re-contact goes round the box far out").
-        at_end: once the path has come to its final rest, the face may change to any face, as
-            on the way. Off: there it changes only to a face whose staging point is within
+        at_end: once the path has come to its end, the face may change to any face, as on the
+            way. Off: there it changes only to a face whose staging point is within
             :attr:`~robosuite_push.control.approach.ApproachSettings.far_reach` of the robot's
             base, else it is kept: a re-contact at the end only chases the box's last
             millimetres, and far out the arm cannot make it safely (on until stop 42; README
             "No far re-contact after the path's end").
+        end_radius: metres. The path's end starts where every target left lies within this of
+            the last one (:func:`~robosuite_push.control.rest.final_approach`), or at its final
+            rest if that comes first: a path slowing to its stop asks for millimetres of
+            correction there too (0: at the final rest, as until stop 43; README, "No far
+            re-contact in the path's last centimetre").
     """
 
     lookahead: int = 1
@@ -78,6 +83,7 @@ class FaceSwitching:
     place_gain: float = 0.7
     go_round: bool = True
     at_end: bool = False
+    end_radius: float = 0.01
 
     @classmethod
     def looking(cls, steps: int) -> FaceSwitching:
@@ -92,6 +98,8 @@ class FaceSwitching:
         if self.place_ahead < 1 or not 0.0 <= self.place_gain <= 1.0:
             raise ValueError(f"FaceSwitching: place_ahead ≥ 1 and 0 ≤ place_gain ≤ 1, got {self.place_ahead}, "
                              f"{self.place_gain}")
+        if not self.end_radius >= 0.0:
+            raise ValueError(f"FaceSwitching: end_radius ≥ 0, got {self.end_radius}")
 
 
 def push_axis_directions(box_pose: np.ndarray) -> np.ndarray:

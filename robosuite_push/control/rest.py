@@ -79,6 +79,13 @@ def final_rest(targets: np.ndarray, gate: RestGate) -> int:
     return int(moving[-1]) + 1 if len(moving) else 0
 
 
+def final_approach(targets: np.ndarray, radius: float) -> int:
+    """The index of the target (T, 7) from which every target on to the end lies within
+    ``radius`` metres of the last one, horizontally: 0 if every one does, ``T − 1`` if no other."""
+    out = np.flatnonzero(np.linalg.norm(targets[:, :2] - targets[-1, :2], axis=1) > radius)
+    return int(out[-1]) + 1 if len(out) else 0
+
+
 def _nothing_to_push(target: np.ndarray, box_pose: np.ndarray, gate: RestGate, normal: np.ndarray) -> bool:
     """Whether a resting target (7,) is one that no push brings the box nearer (:class:`RestGate`)."""
     error = target[:2] - box_pose[:2]
