@@ -91,7 +91,7 @@ def cross_product(demos: Sequence[str | Path], methods: Sequence[str], seeds: Se
 
 #: The type of each JobSettings field whose default is ``None``.
 _NULLABLE = {"samples": int, "switch_lookahead": int, "switch_keep_angle": float, "switch_place_gain": float,
-             "switch_round": bool, "switch_at_end": bool,
+             "switch_round": bool, "switch_at_end": bool, "switch_end_radius": float,
              "mpc_horizon": int, "mpc_decay": float, "mpc_backoff": bool, "mpc_contact": float,
              "pusher_friction": float}
 

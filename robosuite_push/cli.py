@@ -31,8 +31,12 @@ PLACE_GAIN_HELP = ("where on a new face the rod lands, as a fraction of the offs
 SWITCH_ROUND_HELP = ("a re-contact that would pass over the box more than 0.75 m from the robot's base goes round it "
                      "at pushing height (on)")
 #: ``--switch-at-end``'s help (a test holds it to :attr:`robosuite_push.control.faces.FaceSwitching.at_end`).
-SWITCH_AT_END_HELP = ("once the path has come to its final rest, the face may also change to one whose staging point "
+SWITCH_AT_END_HELP = ("at the path's end (--switch-end-radius), the face may also change to one whose staging point "
                       "is more than 0.75 m from the robot's base (off)")
+#: ``--switch-end-radius``'s help (a test holds it to
+#: :attr:`robosuite_push.control.faces.FaceSwitching.end_radius`).
+SWITCH_END_RADIUS_HELP = ("the path's end, where the face changes only to one within reach, starts where every target "
+                          "left lies within this of the last one, or at the path's final rest (10; 0: at the final rest)")
 #: ``--switch-lookahead``'s help (a test holds it to :data:`robosuite_push.run.SWITCH_LOOKAHEAD`).
 LOOKAHEAD_HELP = "control steps ahead the face switch looks at the path (1 with mpc, 3 with the others)"
 #: ``--mpc-horizon``'s help (a test holds it to :attr:`robosuite_push.search.mpc.RideMPC.horizon`).

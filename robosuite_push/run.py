@@ -93,10 +93,14 @@ class JobSettings:
             until stop 37).
         switch_round: whether a re-contact far out goes round the box at pushing height (``None``:
             on, :attr:`~robosuite_push.control.faces.FaceSwitching.go_round`; off until stop 41).
-        switch_at_end: whether, once the path has come to its final rest, the face may change to
-            one far out too (``None``: no, only to a face whose staging point is within
-            ``ApproachSettings.far_reach`` of the robot's base,
+        switch_at_end: whether, once the path has come to its end (``switch_end_radius``), the
+            face may change to one far out too (``None``: no, only to a face whose staging point
+            is within ``ApproachSettings.far_reach`` of the robot's base,
             :attr:`~robosuite_push.control.faces.FaceSwitching.at_end`; to any until stop 42).
+        switch_end_radius: millimetres; the path's end, for ``switch_at_end``, starts where every
+            target left lies within this of the last one, or at its final rest if that comes first
+            (``None``: 10, :attr:`~robosuite_push.control.faces.FaceSwitching.end_radius`; 0: at
+            the final rest, as until stop 43).
         pusher_friction: the rod's sliding friction against the box (e.g. 0.1, a PTFE tip);
             ``None``: the box's own, by MuJoCo's max rule (see :class:`~robosuite_push.env.push_box.PushBox`).
         workers: parallel search envs (results do not depend on it).
@@ -123,6 +127,7 @@ class JobSettings:
     switch_place_gain: float | None = None
     switch_round: bool | None = None
     switch_at_end: bool | None = None
+    switch_end_radius: float | None = None
     pusher_friction: float | None = None
     workers: int = 1
     baseline: bool = False
@@ -143,6 +148,8 @@ class JobSettings:
             raise InputError(f"--switch-keep-angle: must be above 45 and below 180 degrees, got {self.switch_keep_angle}")
         if self.switch_place_gain is not None and not 0.0 <= self.switch_place_gain <= 1.0:
             raise InputError(f"--switch-place-gain: must be in [0, 1], got {self.switch_place_gain}")
+        if self.switch_end_radius is not None and not 0.0 <= self.switch_end_radius < float("inf"):
+            raise InputError(f"--switch-end-radius: must be a number ≥ 0, got {self.switch_end_radius}")
         if self.mpc_decay is not None and not 0.0 <= self.mpc_decay < 1.0:
             raise InputError(f"--mpc-decay: must be in [0, 1), got {self.mpc_decay}")
         if self.mpc_contact is not None and not 0.0 <= self.mpc_contact < float("inf"):
@@ -171,6 +178,8 @@ class JobSettings:
             switching = dataclasses.replace(switching, go_round=self.switch_round)
         if self.switch_at_end is not None:
             switching = dataclasses.replace(switching, at_end=self.switch_at_end)
+        if self.switch_end_radius is not None:
+            switching = dataclasses.replace(switching, end_radius=self.switch_end_radius / 1000.0)
         return ImitationConfig(seed=self.seed, gap=GapConfig.named(self.gap), w_l=self.w_l, horizon=self.horizon,
                                steer_gain=self.steer_gain, w_v=self.w_v, workers=self.workers,
                                identification=IdentificationConfig() if self.identify else None,
@@ -193,6 +202,7 @@ RESULT_INDEPENDENT = frozenset({"workers"})
 ADDED_FIELDS: dict[tuple[str, ...], Any] = {("imitation", "face_switching", "place_gain"): 0.0,
                                             ("imitation", "face_switching", "go_round"): False,
                                             ("imitation", "face_switching", "at_end"): True,
+                                            ("imitation", "face_switching", "end_radius"): 0.0,
                                             ("method", "plan_backoff"): False, ("method", "w_contact"): 0.0}
 
 

@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import (  # noqa: E402
     KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     SWITCH_AT_END_HELP,
+    SWITCH_END_RADIUS_HELP,
     SWITCH_ROUND_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
@@ -63,6 +64,8 @@ def main() -> int:
                           help=SWITCH_ROUND_HELP)
     settings.add_argument("--switch-at-end", action=argparse.BooleanOptionalAction, default=None,
                           help=SWITCH_AT_END_HELP)
+    settings.add_argument("--switch-end-radius", type=float, default=None, metavar="MM",
+                          help=SWITCH_END_RADIUS_HELP)
     settings.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                           help=MPC_HORIZON_HELP)
     settings.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -93,7 +96,7 @@ def main() -> int:
 
     given = {name: getattr(args, name) for name in
              ("samples", "horizon", "steer_gain", "w_l", "w_v", "force_cost", "identify", "switch_faces",
-              "switch_lookahead", "switch_keep_angle", "switch_place_gain", "switch_round", "switch_at_end", "mpc_horizon", "mpc_decay", "mpc_backoff",
+              "switch_lookahead", "switch_keep_angle", "switch_place_gain", "switch_round", "switch_at_end", "switch_end_radius", "mpc_horizon", "mpc_decay", "mpc_backoff",
               "mpc_contact",
               "pusher_friction", "workers", "gap",
               "baseline")

@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import (  # noqa: E402
     KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     SWITCH_AT_END_HELP,
+    SWITCH_END_RADIUS_HELP,
     SWITCH_ROUND_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
@@ -93,6 +94,8 @@ def main() -> int:
                         help=SWITCH_ROUND_HELP)
     parser.add_argument("--switch-at-end", action=argparse.BooleanOptionalAction, default=None,
                         help=SWITCH_AT_END_HELP)
+    parser.add_argument("--switch-end-radius", type=float, default=None, metavar="MM",
+                        help=SWITCH_END_RADIUS_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
     parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -139,7 +142,7 @@ def main() -> int:
                            force_cost=args.force_cost, identify=args.identify, switch_faces=args.switch_faces,
                            switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                            switch_place_gain=args.switch_place_gain, switch_round=args.switch_round,
-                           switch_at_end=args.switch_at_end,
+                           switch_at_end=args.switch_at_end, switch_end_radius=args.switch_end_radius,
                            mpc_horizon=args.mpc_horizon, mpc_decay=args.mpc_decay, mpc_backoff=args.mpc_backoff,
                            mpc_contact=args.mpc_contact_weight,
                            pusher_friction=args.pusher_friction, workers=args.workers, baseline=args.baseline)

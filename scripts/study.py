@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 from robosuite_push.cli import (  # noqa: E402
     KEEP_ANGLE_HELP, LOOKAHEAD_HELP, METHOD_NAMES, MPC_BACKOFF_HELP, MPC_CONTACT_HELP, MPC_DECAY_HELP, MPC_HORIZON_HELP, PLACE_GAIN_HELP,
     SWITCH_AT_END_HELP,
+    SWITCH_END_RADIUS_HELP,
     SWITCH_ROUND_HELP,
     PUSHER_FRICTION_HELP,
     SAMPLES_HELP, ArgumentParser,
@@ -90,6 +91,8 @@ def main() -> int:
                         help=SWITCH_ROUND_HELP)
     parser.add_argument("--switch-at-end", action=argparse.BooleanOptionalAction, default=None,
                         help=SWITCH_AT_END_HELP)
+    parser.add_argument("--switch-end-radius", type=float, default=None, metavar="MM",
+                        help=SWITCH_END_RADIUS_HELP)
     parser.add_argument("--mpc-horizon", type=positive_int, default=None, metavar="STEPS",
                         help=MPC_HORIZON_HELP)
     parser.add_argument("--mpc-decay", type=float, default=None, metavar="FRACTION",
@@ -156,7 +159,7 @@ def main() -> int:
                         identify=args.identify and method != "baseline", switch_faces=args.switch_faces,
                         switch_lookahead=args.switch_lookahead, switch_keep_angle=args.switch_keep_angle,
                         switch_place_gain=args.switch_place_gain, switch_round=args.switch_round,
-                        switch_at_end=args.switch_at_end,
+                        switch_at_end=args.switch_at_end, switch_end_radius=args.switch_end_radius,
                         pusher_friction=args.pusher_friction,
                         mpc_horizon=args.mpc_horizon if planned else None,
                         mpc_decay=args.mpc_decay if planned else None,
@@ -168,6 +171,7 @@ def main() -> int:
                     tag += "" if settings.switch_place_gain is None else f"_pg{settings.switch_place_gain:g}"
                     tag += "" if settings.switch_round is None else f"_sr{int(settings.switch_round)}"
                     tag += "" if settings.switch_at_end is None else f"_ae{int(settings.switch_at_end)}"
+                    tag += "" if settings.switch_end_radius is None else f"_er{settings.switch_end_radius:g}"
                     tag += "" if settings.mpc_horizon is None else f"_mh{settings.mpc_horizon}"
                     tag += "" if settings.mpc_decay is None else f"_md{settings.mpc_decay:g}"
                     tag += "" if settings.mpc_backoff is None else f"_mb{int(settings.mpc_backoff)}"

@@ -102,13 +102,15 @@ def test_read_jobs_json(tiny_demo, tmp_path):
     assert last.demo == tiny_demo.resolve()  # relative to the job file's folder
 
 
-@pytest.mark.parametrize("key, value, field", [("switch_round", False, "go_round"), ("switch_at_end", True, "at_end")])
-def test_read_jobs_takes_the_face_switch_s_options(tiny_demo, tmp_path, key, value, field):
+@pytest.mark.parametrize("key, value, field, rule", [("switch_round", False, "go_round", False),
+                                                     ("switch_at_end", True, "at_end", True),
+                                                     ("switch_end_radius", 25.0, "end_radius", 0.025)])
+def test_read_jobs_takes_the_face_switch_s_options(tiny_demo, tmp_path, key, value, field, rule):
     path = tmp_path / "jobs.json"
     path.write_text(json.dumps([{"demo": str(tiny_demo), key: value}, {"demo": str(tiny_demo), "out": "b"}]))
     first, second = (job.settings for job in read_jobs(path))
-    assert getattr(first, key) is value and getattr(second, key) is None
-    assert getattr(first.imitation_config("mpc").face_switching, field) is value
+    assert getattr(first, key) == value and getattr(second, key) is None
+    assert getattr(first.imitation_config("mpc").face_switching, field) == rule
 
 
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):

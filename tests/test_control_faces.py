@@ -54,7 +54,8 @@ def test_a_box_on_its_target_keeps_its_face(scene):
 
 @pytest.mark.parametrize("kwargs", [{"lookahead": 0}, {"min_distance": -0.01}, {"keep_angle": np.deg2rad(40)},
                                     {"min_distance": float("nan")}, {"place_ahead": 0}, {"place_gain": -0.1},
-                                    {"place_gain": 1.5}, {"place_gain": float("nan")}])
+                                    {"place_gain": 1.5}, {"place_gain": float("nan")}, {"end_radius": -0.001},
+                                    {"end_radius": float("nan")}])
 def test_rule_refuses_values_that_would_chatter_or_mean_nothing(kwargs):
     with pytest.raises(ValueError):
         FaceSwitching(**kwargs)
@@ -156,3 +157,9 @@ def test_the_scripts_help_gives_the_default_switch_at_end():
 
     assert not RULE.at_end and SWITCH_AT_END_HELP.endswith("(off)")
     assert f"more than {ApproachSettings().far_reach:g} m from the robot's base" in SWITCH_AT_END_HELP
+
+
+def test_the_scripts_help_gives_the_default_end_radius():
+    from robosuite_push.cli import SWITCH_END_RADIUS_HELP
+
+    assert f"({RULE.end_radius * 1000:g}; 0: at the final rest)" in SWITCH_END_RADIUS_HELP

@@ -64,6 +64,18 @@ def test_the_switch_at_end_reaches_the_face_switch():
     assert not JobSettings().imitation_config("mpc").face_switching.at_end
 
 
+def test_the_end_radius_reaches_the_face_switch():
+    """``--switch-end-radius MM`` sets where the path's end starts, in metres on the rule, for every method."""
+    assert FaceSwitching().end_radius == 0.01
+    for method, steps in (("mpc", 1), ("paper", 3)):
+        switching = JobSettings(switch_end_radius=0).imitation_config(method).face_switching
+        assert switching == dataclasses.replace(FaceSwitching.looking(steps), end_radius=0.0)
+        assert JobSettings(switch_end_radius=25).imitation_config(method).face_switching.end_radius == 0.025
+    for mm in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(InputError, match="--switch-end-radius: must be a number ≥ 0"):
+            JobSettings(switch_end_radius=mm)
+
+
 @pytest.mark.parametrize("gain", [-0.1, 1.01, float("nan")])
 def test_a_place_gain_outside_0_1_is_refused(gain):
     with pytest.raises(InputError, match=r"--switch-place-gain: must be in \[0, 1\]"):

@@ -112,6 +112,14 @@ def test_a_result_from_before_the_end_s_reach_rule_is_caught(finished, tmp_path)
     assert stale_result(old, dataclasses.replace(SETTINGS, switch_at_end=True)) is None
 
 
+def test_a_result_from_before_the_end_s_radius_is_caught(finished, tmp_path):
+    """Until stop 43 the path's end began at its final rest and the record had no end_radius:
+    such a result is ``--switch-end-radius 0``'s, not today's."""
+    old = copy_with(finished[1], tmp_path / "old", lambda c: c["imitation"]["face_switching"].pop("end_radius"))
+    assert stale_result(old, SETTINGS) == "imitation.face_switching.end_radius 0.0 there, 0.01 now"
+    assert stale_result(old, dataclasses.replace(SETTINGS, switch_end_radius=0.0)) is None
+
+
 def test_a_tip_the_gap_left_alone_is_caught(finished, tmp_path):
     """Before stop 33 the gap did not perturb a rod tip's friction: such a run is not today's."""
     path, _ = finished
