@@ -109,8 +109,9 @@ def test_read_jobs_takes_the_face_switch_s_options(tiny_demo, tmp_path, key, val
     path = tmp_path / "jobs.json"
     path.write_text(json.dumps([{"demo": str(tiny_demo), key: value}, {"demo": str(tiny_demo), "out": "b"}]))
     first, second = (job.settings for job in read_jobs(path))
-    assert getattr(first, key) == value and getattr(second, key) is None
-    assert getattr(first.imitation_config("mpc").face_switching, field) == rule
+    assert getattr(first, key) == value and type(getattr(first, key)) is type(value) and getattr(second, key) is None
+    switching = first.imitation_config("mpc").face_switching
+    assert getattr(switching, field) == rule and type(getattr(switching, field)) is type(rule)
 
 
 def test_read_jobs_takes_the_planner_s_options(tiny_demo, tmp_path):
